@@ -16,7 +16,27 @@ from pathlib import Path
 
 from .errors import StudykitError
 
-__all__ = ["atomic_path", "atomic_write_text", "atomic_write_bytes"]
+__all__ = ["atomic_path", "atomic_open", "atomic_write_text", "atomic_write_bytes", "new_file_mode"]
+
+
+def new_file_mode() -> int:
+    """The mode ``open()`` would give a new file: 0666 less the process umask.
+
+    ``mkstemp`` creates 0600 files, which a web server or a colleague cannot read; every
+    file studykit writes gets the ordinary mode instead. The umask is read from
+    ``/proc/self/status`` where it can be (no process-wide ``os.umask`` toggle, which
+    races with other threads creating files), else with the toggle.
+    """
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return 0o666 & ~int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
 
 
 @contextlib.contextmanager
@@ -44,9 +64,20 @@ def atomic_path(
     tmp = Path(tmp_name)
     try:
         yield tmp
+        os.chmod(tmp, new_file_mode())
         os.replace(tmp, target)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+@contextlib.contextmanager
+def atomic_open(path: str | os.PathLike[str], mode: str = "w", **kwargs) -> Iterator:
+    """Open a temporary file beside ``path`` (text: UTF-8, no newline translation) and move it
+    onto ``path`` when the block succeeds; ``kwargs`` go to :func:`atomic_path`."""
+    binary = "b" in mode
+    with atomic_path(path, **kwargs) as tmp:
+        with open(tmp, mode, **({} if binary else {"encoding": "utf-8", "newline": ""})) as fh:
+            yield fh
 
 
 def atomic_write_text(path: str | os.PathLike[str], text: str, **kwargs) -> Path:

@@ -41,7 +41,6 @@ import math
 import multiprocessing
 import os
 import pickle
-import tempfile
 import threading
 import time
 import traceback
@@ -52,6 +51,7 @@ from typing import Any
 
 import numpy as np
 
+from ._atomic import atomic_open
 from .errors import BatchError, StudykitWarning
 
 __all__ = [
@@ -245,14 +245,8 @@ class Cache:
         path = self.path(key)
         path.parent.mkdir(parents=True, exist_ok=True)
         entry = {"format": _CACHE_FORMAT, "key": key, "value": value, "info": info}
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{key[:12]}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                pickle.dump(entry, fh, protocol=pickle.HIGHEST_PROTOCOL)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        with atomic_open(path, "wb") as fh:
+            pickle.dump(entry, fh, protocol=pickle.HIGHEST_PROTOCOL)
         with self._lock:
             self.writes += 1
         return path

@@ -23,7 +23,6 @@ files; the reproducibility test compares their hashes.
 from __future__ import annotations
 
 import base64
-import contextlib
 import datetime as _dt
 import html
 import importlib.metadata
@@ -32,11 +31,11 @@ import os
 import platform
 import subprocess
 import sys
-import tempfile
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from ._atomic import atomic_open
 from .errors import ReportError
 
 __all__ = [
@@ -61,26 +60,9 @@ KEY_PACKAGES = (
 # --------------------------------------------------------------------------- atomic files
 
 
-@contextlib.contextmanager
-def atomic_write(path: str | os.PathLike, mode: str = "w") -> Iterator[Any]:
+def atomic_write(path: str | os.PathLike, mode: str = "w"):
     """Open a temporary file beside ``path`` and move it onto ``path`` when the block succeeds."""
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, mode, **({} if "b" in mode else {"encoding": "utf-8", "newline": ""})) as fh:
-            yield fh
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600 files; give the usual permissions
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+    return atomic_open(path, mode)
 
 
 def write_json(path: str | os.PathLike, data: Any) -> Path:

@@ -19,8 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .._atomic import new_file_mode
 from ..errors import FlightError
-from ._mav import mavlink, new_encoder, GCS_COMPONENT_ID, GCS_SYSTEM_ID
+from ._mav import GCS_COMPONENT_ID, GCS_SYSTEM_ID, mavlink, new_encoder
 from .link import PX4, LinkBase, VehicleInfo, _Position, autopilot_profile
 
 __all__ = ["DryRunLink", "VirtualClock", "read_dry_run"]
@@ -90,6 +91,7 @@ class DryRunLink(LinkBase):
         if self._fh.closed:
             return
         self._fh.close()
+        os.chmod(self._tmp, new_file_mode())
         os.replace(self._tmp, self.path)
 
     def discard(self) -> None:

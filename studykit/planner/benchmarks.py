@@ -44,13 +44,12 @@ import argparse
 import dataclasses
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from .. import geometry
+from .._atomic import atomic_write_text
 from ..errors import FormatError, PlanningError
 from ..shot import Keyframe, Shot, Target
 from . import composition, terms
@@ -326,14 +325,7 @@ def default_directory() -> Path:
 
 
 def _atomic_write(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write_text(path, text)
 
 
 def write(shots: list[Shot], directory: Path | str) -> list[Path]:

@@ -30,18 +30,11 @@ def _figure(**kw):
 
 def save_figure(fig, path, dpi: int | None = None) -> Path:
     """Save a matplotlib Figure atomically (format from the suffix); returns the path."""
-    import os
-    import tempfile
+    from .._atomic import atomic_path
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-    os.close(fd)
-    try:
+    with atomic_path(path, suffix=path.suffix) as tmp:
         fig.savefig(tmp, dpi=dpi)
-        os.replace(tmp, path)
-    finally:
-        Path(tmp).unlink(missing_ok=True)
     return path
 
 

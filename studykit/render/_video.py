@@ -7,15 +7,14 @@ temporary name in the target folder and moved into place when complete.
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
-import tempfile
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 
 import numpy as np
 
+from .._atomic import atomic_path
 from ..errors import RenderError
 from ..scene import Scene
 from ._camera import Camera, FrameInfo, render_camera
@@ -26,17 +25,9 @@ __all__ = ["iter_frames", "render_video", "read_video_frames", "side_by_side", "
 _DEFAULT_FOV = math.radians(50.0)
 
 
-@contextlib.contextmanager
 def _atomic_path(path: Path, suffix: str):
     """A temporary path next to ``path`` that replaces it on success."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=suffix)
-    os.close(fd)
-    try:
-        yield Path(tmp)
-        os.replace(tmp, path)
-    finally:
-        Path(tmp).unlink(missing_ok=True)
+    return atomic_path(path, suffix=suffix)
 
 
 def save_png(image: np.ndarray, path) -> Path:
