@@ -143,10 +143,10 @@ def _planner_plans(n: int):
 def main(argv=None) -> int:
     import pandas as pd
 
-    from studykit.bench import write_csv
+    from benchmarks import write_csv
     from studykit.flight.synthetic import orbit_trajectory
 
-    parser = argparse.ArgumentParser(prog="python -m studykit.bench flight", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m benchmarks flight", description=__doc__)
     parser.add_argument("--quick", action="store_true", help="no real-time run (all at 4x)")
     parser.add_argument("--shots", type=int, default=2, help="planner benchmark shots to fly (0: none)")
     args, _ = parser.parse_known_args(argv)

@@ -1,7 +1,7 @@
 """Benchmark of the batch layer: plan the example study's shots × methods serially, with the
 local process pool and on a Dask ``LocalCluster``, and report the speed-up ratios.
 
-``python -m studykit.bench batch [--shots 60] [--methods ours ours-cf ang lookat] [--N 100]
+``python -m benchmarks batch [--shots 60] [--methods ours ours-cf ang lookat] [--N 100]
 [--workers 2]``. The shots are ``data/example-study``'s 60 simulated shots with their true
 target cylinders (``studykit.example_study.with_true_targets``), so that the benchmark measures
 planning alone. Every mode starts cold — no cache, fresh worker processes that build their
@@ -28,10 +28,10 @@ __all__ = ["main", "load_example_shots"]
 
 def load_example_shots(n_shots: int | None = None, folder=None) -> list:
     """The example study's shots (sorted by shot id) with true targets; the first ``n_shots``."""
-    from .. import io
-    from .. import scene as scene_mod
-    from ..demo import locate
-    from ..example_study import with_true_targets
+    from studykit import io
+    from studykit import scene as scene_mod
+    from studykit.demo import locate
+    from studykit.example_study import with_true_targets
 
     table = io.load_sessions(locate(folder or "data/example-study", must_exist=True), pattern="*.session.json")
     table = table.sort_values("shot_id", kind="stable")
@@ -50,11 +50,11 @@ def _identical(a: dict, b: dict) -> bool:
 def main(argv: list[str] | None = None) -> None:
     import pandas as pd
 
-    from .. import batch
-    from ..planner import PlannerOptions
+    from studykit import batch
+    from studykit.planner import PlannerOptions
     from . import write_csv
 
-    parser = argparse.ArgumentParser(prog="python -m studykit.bench batch", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m benchmarks batch", description=__doc__.split("\n\n")[0])
     parser.add_argument("--shots", type=int, default=60)
     parser.add_argument("--methods", nargs="+", default=["ours", "ours-cf", "ang", "lookat"])
     parser.add_argument("--N", type=int, default=100)

@@ -1,6 +1,6 @@
 """Load benchmark of the survey web app: many simulated participants on loopback.
 
-``python -m studykit.bench survey [--participants 200] [--items-per-baseline 5]``
+``python -m benchmarks survey [--participants 200] [--items-per-baseline 5]``
 
 A placeholder study (10 items per questionnaire by default) is served by
 ``studykit survey serve`` in its own process (uvicorn, one worker, SQLite in WAL mode) and
@@ -351,10 +351,10 @@ _SCENARIOS = {
 def main(argv: list[str] | None = None) -> int:
     import pandas as pd
 
-    from studykit.bench import write_csv
+    from benchmarks import write_csv
     from studykit.study.placeholder import placeholder_study
 
-    parser = argparse.ArgumentParser(prog="python -m studykit.bench survey", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m benchmarks survey", description=__doc__.split("\n")[0])
     parser.add_argument("--participants", type=int, default=200)
     parser.add_argument("--items-per-baseline", type=int, default=5, help="items per baseline (2 baselines)")
     parser.add_argument("--think-ms", type=float, default=500.0,

@@ -1,6 +1,6 @@
 """Benchmark of the analysis of a paper-sized SIMULATED study (518 respondents, §8.1).
 
-``python -m studykit.bench analysis [--participants 518] [--n-boot 9999] [--repeats 3]``.
+``python -m benchmarks analysis [--participants 518] [--n-boot 9999] [--repeats 3]``.
 Times each step a study's analysis notebook runs — simulate, write and read the response
 CSV, score and average, the Wilcoxon results table (t and bootstrap CIs), the expert-vs-
 novice table, Figure 8 as PNG + SVG — and the exact null distributions at the paper's sizes.
@@ -18,7 +18,7 @@ from pathlib import Path
 import pandas as pd
 
 from studykit import analysis as sa
-from studykit.bench import write_csv
+from benchmarks import write_csv
 from studykit.errors import StudykitWarning
 
 __all__ = ["main"]
@@ -34,7 +34,7 @@ def _best_of(repeats: int, step) -> tuple[float, object]:
 
 
 def main(argv: list[str] | None = None) -> pd.DataFrame:
-    parser = argparse.ArgumentParser(prog="python -m studykit.bench analysis",
+    parser = argparse.ArgumentParser(prog="python -m benchmarks analysis",
                                      description=__doc__)
     parser.add_argument("--participants", type=int, default=518)
     parser.add_argument("--n-boot", type=int, default=9999)

@@ -8,7 +8,7 @@ worst limit violation (solver-scaled at the stages, and dense between stages) â€
 for interactive re-planning (one keyframe moved 2 m, warm-started from the previous
 solution), and writes them to ``reports/bench/planner.csv``.
 
-    python -m studykit.bench planner [--n-shots K] [--N 100] [--solver ipopt|fatrop]
+    python -m benchmarks planner [--n-shots K] [--N 100] [--solver ipopt|fatrop]
 """
 
 from __future__ import annotations
@@ -35,10 +35,10 @@ def run(n_shots: int | None = None, N: int = 100, solver: str = "ipopt", ours_in
     import pandas as pd
     from tqdm import tqdm
 
-    from .. import metrics
-    from ..planner import PlannerOptions, plan
-    from ..planner.benchmarks import load, scene_of
-    from ..shot import METHODS
+    from studykit import metrics
+    from studykit.planner import PlannerOptions, plan
+    from studykit.planner.benchmarks import load, scene_of
+    from studykit.shot import METHODS
 
     shots = load()
     if n_shots is not None:
@@ -184,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from . import write_csv
 
-    parser = argparse.ArgumentParser(prog="python -m studykit.bench planner", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m benchmarks planner", description=__doc__)
     parser.add_argument("--n-shots", type=int, default=None, help="only the first K shots")
     parser.add_argument("--N", type=int, default=100, help="horizon (default 100)")
     parser.add_argument("--solver", default="ipopt", choices=["ipopt", "fatrop"])

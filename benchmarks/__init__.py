@@ -6,7 +6,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from .._atomic import atomic_path
+from studykit._atomic import atomic_path
 
 __all__ = ["available", "write_csv", "reports_dir"]
 

@@ -22,7 +22,7 @@ cylinder and the landmark's true bounding cylinder (``Scene.bounding_cylinder``)
 keyframe got no target or a wrong one. Targets (issue 4): refined boxes ≥ 95 % correct and
 median IoU ≥ 0.7.
 
-``python -m studykit.bench identify [--shots N] [--seeds ...]`` prints the summary and
+``python -m benchmarks identify [--shots N] [--seeds ...]`` prints the summary and
 writes ``reports/bench/identify.csv`` (summary) and ``identify_keyframes.csv`` (per keyframe).
 """
 
@@ -270,7 +270,7 @@ def table(n_shots: int = 24, **kw):
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m studykit.bench identify", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m benchmarks identify", description=__doc__.split("\n\n")[0])
     parser.add_argument("--shots", type=int, default=24, help="number of shots (default 24)")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3], help="city seeds")
     parser.add_argument("--noise", type=float, default=0.1, help="refinement noise, share of the box size")

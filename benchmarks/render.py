@@ -3,7 +3,7 @@ the ratio of a frame's time to casting its primary rays alone, and the peak memo
 300-frame 720p video render (in a fresh subprocess, so that nothing else counts).
 
 Targets on the 2-core reference machine: >= 5 fps at 720p with shadows, frame time <= 1.5x
-the primary cast, peak RSS <= 1.5 GB. ``python -m studykit.bench render [--quick]``.
+the primary cast, peak RSS <= 1.5 GB. ``python -m benchmarks render [--quick]``.
 """
 
 from __future__ import annotations
@@ -95,10 +95,10 @@ def _memory(frames: int, scene_name: str) -> dict:
 def main(argv=None) -> int:
     import pandas as pd
 
-    from studykit.bench import write_csv
+    from benchmarks import write_csv
     from studykit.scene import example
 
-    parser = argparse.ArgumentParser(prog="python -m studykit.bench render", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m benchmarks render", description=__doc__)
     parser.add_argument("--quick", action="store_true", help="fewer frames (a smoke run, not the reported numbers)")
     parser.add_argument("--scene", default="riverside")
     parser.add_argument("--frames", type=int, default=None, help="poses per setting (default 12; quick 3)")

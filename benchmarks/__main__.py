@@ -1,4 +1,4 @@
-"""Run benchmarks: ``python -m studykit.bench [area ...]`` (all when none is named)."""
+"""Run benchmarks: ``python -m benchmarks [area ...]`` (all when none is named)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from . import available
 
 def main(argv: list[str] | None = None) -> int:
     names = available()
-    parser = argparse.ArgumentParser(prog="python -m studykit.bench", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
     parser.add_argument("areas", nargs="*", metavar="AREA", help=f"benchmarks to run (default: all of {names})")
     args, rest = parser.parse_known_args(argv)
     unknown = sorted(set(args.areas) - set(names))
@@ -22,7 +22,7 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.areas or names:
         print(f"\n=== benchmark: {name} ===", flush=True)
         start = time.perf_counter()
-        module = importlib.import_module(f"studykit.bench.{name}")
+        module = importlib.import_module(f"benchmarks.{name}")
         try:
             module.main(rest)
         except Exception as exc:  # a failing benchmark must not hide the others' numbers

@@ -6,7 +6,7 @@ The plans are trajectories of the vehicle model (N = 100 stages): an orbit aroun
 with the camera on it, a climbing reveal, and random-snap trajectories like the tests'. The
 planner is not used, so that the numbers measure the exporter alone.
 
-``python -m studykit.bench io [--quick]``
+``python -m benchmarks io [--quick]``
 """
 
 from __future__ import annotations
@@ -103,7 +103,7 @@ def main(argv=None) -> None:
     import pandas as pd
     from tqdm import tqdm
 
-    parser = argparse.ArgumentParser(prog="python -m studykit.bench io", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m benchmarks io", description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="one random trajectory and one tolerance")
     args = parser.parse_args(argv)
     plans = [orbit(), reveal(), random_snap(0)] + ([] if args.quick else [random_snap(1), random_snap(2)])
