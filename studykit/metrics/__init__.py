@@ -22,10 +22,10 @@ from typing import Any
 
 import numpy as np
 
-from . import geometry
-from .errors import ShotError
-from .model import VehicleLimits
-from .shot import Samples, Shot, Trajectory
+from .. import geometry
+from ..errors import ShotError
+from ..model import VehicleLimits
+from ..shot import Samples, Shot, Trajectory
 
 __all__ = [
     "FrameErrors",
@@ -122,7 +122,7 @@ def cylinder_fully_visible(center, radius, height, camera_position, yaw, pitch, 
 
 
 def _references(shot: Shot, rule: str):
-    from .planner import reference
+    from ..planner import reference
 
     return reference.target_spline(shot), reference.direction_spline(shot, rule)
 
@@ -155,7 +155,7 @@ def intent_error(traj: Trajectory, fps: float = 30.0) -> FrameErrors | None:
     keyframes that state one); None when no keyframe states one."""
     from scipy.interpolate import PchipInterpolator
 
-    from .planner import reference
+    from ..planner import reference
 
     shot = _shot_of(traj)
     idx = [i for i, kf in enumerate(shot.keyframes) if kf.intended_screen is not None]
@@ -212,7 +212,7 @@ def feasibility(traj: Trajectory, limits: VehicleLimits | None = None, samples_p
     """Peak values against the vehicle limits (sampled ``samples_per_stage`` times per stage,
     exactly for the model). ``worst_violation`` is the largest ``value / limit − 1`` (≤ 0 when
     every limit holds), ``worst_quantity`` names it and ``worst_time_s`` says when it peaks."""
-    from .planner.checks import limit_peaks
+    from ..planner.checks import limit_peaks
 
     if not isinstance(traj, Trajectory):
         raise ShotError(f"feasibility: expected a Trajectory, got {type(traj).__name__}")
