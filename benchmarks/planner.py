@@ -37,7 +37,7 @@ def run(n_shots: int | None = None, N: int = 100, solver: str = "ipopt", ours_in
 
     from studykit import metrics
     from studykit.planner import PlannerOptions, plan
-    from studykit.planner.benchmarks import load, scene_of
+    from studykit.datasets.planner_shots import load, scene_of
     from studykit.shot import METHODS
 
     shots = load()

@@ -28,6 +28,6 @@ def two_target_shot():
 
 @pytest.fixture(scope="session")
 def bench_shots():
-    from studykit.planner.benchmarks import load
+    from studykit.datasets.planner_shots import load
 
     return load()

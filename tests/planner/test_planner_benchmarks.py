@@ -7,7 +7,7 @@ import pytest
 
 from studykit import Target
 from studykit.errors import FormatError
-from studykit.planner import benchmarks
+from studykit.datasets import planner_shots as benchmarks
 from studykit.shot import Shot
 
 

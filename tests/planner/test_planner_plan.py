@@ -6,7 +6,7 @@ import pytest
 from studykit import Keyframe, Shot, Target, metrics, model
 from studykit.errors import PlanningError, ShotError
 from studykit.planner import PlannerOptions, build_count, plan, reference
-from studykit.planner.benchmarks import scene_of
+from studykit.datasets.planner_shots import scene_of
 from studykit.shot import METHODS
 
 

@@ -2,7 +2,7 @@
 
 Regenerate with::
 
-    python -m studykit.planner.benchmarks --out data/benchmarks --n 24 --seed 2021
+    python -m studykit.datasets.planner_shots --out data/benchmarks --n 24 --seed 2021
 
 Each shot lives in an *analytic* scene — vertical cylinders standing on the ground plane
 ``y = 0`` — stored in ``shot.metadata["scene_cylinders"]``, so :func:`scene_of` rebuilds an
@@ -52,13 +52,13 @@ from .. import geometry
 from .._atomic import atomic_write_text
 from ..errors import FormatError, PlanningError
 from ..shot import Keyframe, Shot, Target
-from . import composition, terms
-from .reference import angle_spline, chord_knots, path_spline, target_spline
+from ..planner import composition, terms
+from ..planner.reference import angle_spline, chord_knots, path_spline, target_spline
 
 __all__ = ["KINDS", "CylinderScene", "scene_of", "generate", "write", "load", "default_directory", "main"]
 
 KINDS = ("flyby", "transition", "orbit", "overflight")
-GENERATOR = "studykit.planner.benchmarks/1"
+GENERATOR = "studykit.datasets.planner_shots/1"
 _FOV_Y = math.radians(50.0)
 _RES = (1280, 720)
 _ASPECT = _RES[0] / _RES[1]
@@ -345,7 +345,7 @@ def load(directory: Path | str | None = None) -> list[Shot]:
     directory = Path(directory) if directory is not None else default_directory()
     paths = sorted(directory.glob("*.json"))
     if not paths:
-        raise FormatError(f"{directory}: no benchmark shots (*.json); run python -m studykit.planner.benchmarks")
+        raise FormatError(f"{directory}: no benchmark shots (*.json); run python -m studykit.datasets.planner_shots")
     shots = []
     for p in paths:
         try:
@@ -360,7 +360,7 @@ def load(directory: Path | str | None = None) -> list[Shot]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m studykit.planner.benchmarks", description="Generate the planner's benchmark shots.")
+    parser = argparse.ArgumentParser(prog="python -m studykit.datasets.planner_shots", description="Generate the planner's benchmark shots.")
     parser.add_argument("--out", type=Path, default=default_directory(), help="output folder (default: data/benchmarks)")
     parser.add_argument("--n", type=int, default=24, help="number of shots (default 24)")
     parser.add_argument("--seed", type=int, default=2021, help="random seed (default 2021)")
