@@ -22,6 +22,7 @@ __all__ = [
     "BatchError",
     "ReportError",
     "StudykitWarning",
+    "EditorError",
 ]
 
 
@@ -75,3 +76,7 @@ class ReportError(StudykitError, ValueError):
 
 class StudykitWarning(UserWarning):
     """Something was dropped or approximated on purpose; the message lists what."""
+
+
+class EditorError(StudykitError, ValueError):
+    """A shot editor action cannot be done as asked (names the action, keyframe and value)."""
