@@ -80,3 +80,18 @@ class StudykitWarning(UserWarning):
 
 class EditorError(StudykitError, ValueError):
     """A shot editor action cannot be done as asked (names the action, keyframe and value)."""
+
+
+class CommandRejected(FlightError):
+    """A MAVLink command was acknowledged with a result other than ``MAV_RESULT_ACCEPTED``.
+
+    ``command`` and ``result`` are the MAVLink numbers, ``result_name`` e.g.
+    ``"MAV_RESULT_FAILED"``, ``status_text`` the autopilot's latest explanation (or "").
+    """
+
+    def __init__(self, message: str, *, command: int, result: int, result_name: str, status_text: str = ""):
+        super().__init__(message)
+        self.command = int(command)
+        self.result = int(result)
+        self.result_name = result_name
+        self.status_text = status_text
