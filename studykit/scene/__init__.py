@@ -6,7 +6,9 @@ real city models.
   bounding boxes and cylinders);
 - :func:`city` — seeded procedural cities; :func:`example` — the named ones in
   ``data/scenes/``;
-- :func:`load_scene` — CityJSON, glTF/GLB, 3D Tiles ``tileset.json``, OBJ and PLY.
+- :func:`load_scene` — CityJSON, glTF/GLB, 3D Tiles ``tileset.json``, OBJ and PLY;
+- :func:`resolve` — the one scene-reference grammar (example name, ``city:SEED`` or a file)
+  that every command, the batch layer and the notebooks accept.
 
 World frame everywhere: x north, y up, z east, metres.
 """
@@ -17,6 +19,7 @@ from ._city import CityParams, city
 from ._examples import available_examples, example, example_params, scenes_dir
 from ._formats import FORMATS, load_scene
 from ._scene import KINDS, MATERIALS, TERRAIN_KINDS, Hits, Scene, SceneObject
+from .reference import REF_GRAMMAR, SceneRef, parse_ref, ref_inputs, resolve
 
 __all__ = [
     "KINDS",
@@ -33,4 +36,9 @@ __all__ = [
     "available_examples",
     "scenes_dir",
     "load_scene",
+    "resolve",
+    "parse_ref",
+    "ref_inputs",
+    "SceneRef",
+    "REF_GRAMMAR",
 ]
