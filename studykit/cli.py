@@ -16,7 +16,7 @@ from .errors import StudykitError
 __all__ = ["main", "build_parser"]
 
 # Modules that contribute subcommands, in the order they appear in --help.
-_AREAS = ("studykit.io.cli", "studykit.identify.cli", "studykit.render.cli", "studykit.study.cli", "studykit.flight.cli", "studykit.batch_cli")
+_AREAS = ("studykit.io.cli", "studykit.identify.cli", "studykit.render.cli", "studykit.study.cli", "studykit.flight.cli", "studykit.batch.cli")
 
 
 def _load_scene(name_or_path: str):

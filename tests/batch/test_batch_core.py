@@ -86,12 +86,12 @@ def test_code_version_follows_source_edits(tmp_path, monkeypatch):
     pkg.mkdir()
     (pkg / "__init__.py").write_text("X = 1\n")
     monkeypatch.syspath_prepend(str(tmp_path))
-    batch._source_hash.cache_clear()
+    batch.forget_code_versions()
     before = batch.code_version(["fakeplanner"])
     (pkg / "solve.py").write_text("Y = 2\n")
-    batch._source_hash.cache_clear()
+    batch.forget_code_versions()
     after = batch.code_version(["fakeplanner"])
-    batch._source_hash.cache_clear()
+    batch.forget_code_versions()
     assert before["fakeplanner"] != after["fakeplanner"]
     assert before["studykit"] == after["studykit"]
 

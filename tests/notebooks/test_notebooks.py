@@ -6,14 +6,13 @@ from __future__ import annotations
 
 import hashlib
 import html
-import importlib.util
 import json
 import re
 
 import nbformat
 import pytest
 
-from studykit import demo
+from studykit.pipeline import demo
 
 pytest.importorskip("papermill")
 for _area in ("studykit.planner", "studykit.scene", "studykit.render", "studykit.identify", "studykit.io",
@@ -35,11 +34,19 @@ def _digests(root, patterns):
     return out
 
 
+def _has_png(cell):
+    return any("image/png" in o.get("data", {}) for o in cell.outputs)
+
+
 def _code_version():
     from studykit import batch
 
-    batch._source_hash.cache_clear()
+    batch.forget_code_versions()
     return batch.code_version(batch.PLANNER_CODE + batch.RENDER_CODE + ("studykit.identify", "studykit.study"))
+
+
+# Everything below executes the notebooks (about two minutes on two cores).
+slow = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
@@ -51,22 +58,32 @@ def small_run(tmp_path_factory):
     return root, record
 
 
-def test_notebooks_are_committed_clean_with_one_parameters_cell():
-    spec = importlib.util.spec_from_file_location("nb_build", demo.repo_root() / "notebooks" / "_build.py")
-    build = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(build)
-    assert [p.stem for p in NOTEBOOKS] == list(build.NOTEBOOKS)
-    for path in NOTEBOOKS:
-        nb = nbformat.read(path, as_version=4)
-        code = [c for c in nb.cells if c.cell_type == "code"]
-        assert all(not c.outputs and c.execution_count is None for c in code), f"{path.name} has outputs"
+def _cells(nb):
+    return [(c.cell_type, c.source, sorted(c.metadata.get("tags", []))) for c in nb.cells]
+
+
+def test_notebooks_are_paired_scripts_committed_clean_with_one_parameters_cell():
+    import jupytext
+
+    folder = demo.repo_root() / "notebooks"
+    scripts = sorted(folder.glob("[0-9][0-9]_*.py"))
+    assert [p.suffix for p in NOTEBOOKS] == [".py"] * len(NOTEBOOKS)  # the scripts are the source
+    assert sorted(p.stem for p in folder.glob("[0-9][0-9]_*.ipynb")) == [p.stem for p in scripts]
+    for script in scripts:
+        source = jupytext.read(script)
+        assert source.metadata.get("jupytext", {}).get("formats") == "ipynb,py:percent", f"{script.name} is not paired"
+        committed = nbformat.read(script.with_suffix(".ipynb"), as_version=4)
+        code = [c for c in committed.cells if c.cell_type == "code"]
+        assert all(not c.outputs and c.execution_count is None for c in code), f"{script.name}: .ipynb has outputs"
+        assert _cells(committed) == _cells(source), (
+            f"{script.with_suffix('.ipynb').name} differs from {script.name}: run jupytext --sync notebooks/{script.name}")
         tagged = [c for c in code if "parameters" in c.metadata.get("tags", [])]
-        assert len(tagged) == 1 and "SMALL = False" in tagged[0].source, path.name
-        # the committed file is what notebooks/_build.py writes
-        expected = nbformat.writes(build.build(path.stem, build.NOTEBOOKS[path.stem])) + "\n"
-        assert path.read_text(encoding="utf-8") == expected, f"{path.name} differs from notebooks/_build.py: regenerate it"
+        assert len(tagged) == 1 and "SMALL = False" in tagged[0].source, script.name
+        text = script.read_text(encoding="utf-8")
+        assert "../shared" not in text, f"{script.name} points outside the repository"
 
 
+@slow
 def test_every_notebook_runs_on_the_small_set(small_run):
     root, record = small_run
     assert [nb["name"] for nb in record["notebooks"]] == [p.stem for p in NOTEBOOKS]
@@ -76,6 +93,22 @@ def test_every_notebook_runs_on_the_small_set(small_run):
         errors = [o for c in executed.cells if c.cell_type == "code" for o in c.outputs if o.output_type == "error"]
         assert not errors, f"{path.name}: {errors[0]['ename']}: {errors[0]['evalue']}"
         assert executed.metadata["papermill"]["parameters"]["SMALL"] is True
+        for cell in executed.cells:
+            if cell.cell_type != "code":
+                continue
+            text = "".join(o.get("text", "") for o in cell.outputs if o.output_type == "stream")
+            text += "".join(o.get("data", {}).get("text/plain", "") for o in cell.outputs if "data" in o)
+            assert "WebVisualizer" not in text, f"{path.name}: open3d banner in the saved outputs"
+            assert not re.search(r"<Figure size [^>]*>", text) or _has_png(cell), f"{path.name}: figure not drawn"
+            if "out.figure(" in cell.source:  # every cell that saves a figure also shows it
+                assert _has_png(cell), f"{path.name}: no image/png output in the cell\n{cell.source[:200]}"
+            widgets = [o for o in cell.outputs if "application/vnd.jupyter.widget-view+json" in o.get("data", {})]
+            bars = [o for o in widgets if "%" in o.get("data", {}).get("text/plain", "")]
+            assert not bars, f"{path.name}: a progress bar was saved in the outputs"
+            for o in cell.outputs:
+                for src in re.findall(r'<video[^>]* src="([^"]+)"', o.get("data", {}).get("text/html", "")):
+                    assert not src.startswith("/"), f"{path.name}: video path {src} is absolute"
+                    assert (root / "notebooks" / src).is_file(), f"{path.name}: video {src} not next to the notebook"
     # the study's outputs, where the later notebooks and the survey app look for them
     assert len(list((root / "identified").glob("*.session.json"))) == 1  # 2 shots of one participant and scene
     assert len(list((root / "plans").glob("*/*.csv"))) == 2 * 4  # 2 shots x 4 methods
@@ -85,6 +118,7 @@ def test_every_notebook_runs_on_the_small_set(small_run):
     assert (root / "flight" / "flight.parquet").is_file() and (root / "flight" / "planned-vs-flown.mp4").is_file()
 
 
+@slow
 def test_report_has_every_table_and_figure(small_run):
     root, _ = small_run
     page = (root / "report" / "index.html").read_text(encoding="utf-8")
@@ -101,6 +135,7 @@ def test_report_has_every_table_and_figure(small_run):
     assert "&quot;SMALL&quot;: true" in page
 
 
+@slow
 def test_second_run_gives_identical_tables_and_plan_files(small_run, tmp_path):
     first, record = small_run
     # Notebook 04 only renders clips and figures (no tables, no plan files) and 07's only
@@ -121,6 +156,7 @@ def test_second_run_gives_identical_tables_and_plan_files(small_run, tmp_path):
         f" (the sources of {changed} changed between the two runs)" if changed else "")
 
 
+@slow
 def test_a_notebook_runs_from_the_repo_root(tmp_path):
     import papermill
 
@@ -130,6 +166,7 @@ def test_a_notebook_runs_from_the_repo_root(tmp_path):
     assert (tmp_path / "tables" / "06-analysis" / "results.csv").is_file()
 
 
+@slow
 def test_failing_notebook_is_named(tmp_path):
     broken = tmp_path / "nbs"
     broken.mkdir()

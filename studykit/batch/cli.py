@@ -20,7 +20,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .errors import BatchError, StudykitError
+from ..errors import BatchError, StudykitError
 
 __all__ = ["register", "main"]
 
@@ -52,7 +52,8 @@ def _load_table(sources: list[Path]):
     """One shots table (workflow.load_study's columns) from folders and files."""
     import pandas as pd
 
-    from . import io, workflow
+    from .. import io
+    from ..pipeline import workflow
 
     frames = []
     for src in sources:
@@ -80,8 +81,9 @@ def _load_table(sources: list[Path]):
 
 
 def _plan(args) -> int:
-    from . import batch, workflow
-    from .planner import PlannerOptions
+    from .. import batch
+    from ..pipeline import workflow
+    from ..planner import PlannerOptions
 
     table = _load_table(args.sources)
     try:
@@ -97,7 +99,7 @@ def _plan(args) -> int:
         print(f"{len(plans)} of {len(result)} plans written to {args.out} ({result.n_cached} from the cache, "
               f"{result.wall_s:.1f} s)")
         if args.metrics is not None and len(plans):
-            from .report import atomic_write
+            from .._atomic import atomic_open as atomic_write
 
             metrics = workflow.metrics_table(plans, executor=executor, cache=_cache(args), progress=not args.quiet)
             with atomic_write(args.metrics) as fh:
@@ -111,7 +113,8 @@ def _plan(args) -> int:
 
 
 def _render(args) -> int:
-    from . import batch, workflow
+    from .. import batch
+    from ..pipeline import workflow
 
     plans = workflow.load_plans(args.plans)
     if args.methods:
@@ -130,7 +133,7 @@ def _render(args) -> int:
 
 
 def _cache_cmd(args) -> int:
-    from . import batch
+    from .. import batch
 
     cache = batch.Cache(args.cache or batch.default_cache_dir())
     if args.clear:
@@ -142,7 +145,7 @@ def _cache_cmd(args) -> int:
 
 def register(subparsers) -> None:
     """Add ``studykit batch plan|render|cache``."""
-    from . import batch as batch_mod
+    from .. import batch as batch_mod
 
     parser = subparsers.add_parser("batch", help="plan or render many shots in parallel, cached",
                                    description=__doc__.split("\n\n")[0])
@@ -176,7 +179,7 @@ def register(subparsers) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .cli import main as cli_main
+    from ..cli import main as cli_main
 
     return cli_main(["batch", *(sys.argv[1:] if argv is None else argv)])
 

@@ -1,0 +1,93 @@
+"""Metric and render jobs: summaries and clips of planned trajectories through :func:`run`."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from ..errors import BatchError
+from .hashing import PLANNER_CODE
+from .planning import load_scene_ref, scene_inputs
+from .run import Job
+
+#: Modules whose code determines a rendered clip.
+RENDER_CODE = ("studykit.render", "studykit.scene", "studykit.shot", "studykit.geometry", "studykit.model")
+#: Overlays a render job can draw, by name (closures cannot travel to other processes).
+OVERLAYS = ("thirds", "box", "intent", "label")
+
+
+def _summary(traj, fps: float) -> dict[str, Any]:
+    from .. import metrics
+
+    return metrics.summary(traj, fps=fps)
+
+
+def summary_jobs(trajectories: Mapping[str, Any], fps: float = 30.0) -> list[Job]:
+    """One job per trajectory computing :func:`studykit.metrics.summary` (named by the keys)."""
+    return [
+        Job(name=name, func=_summary, kwargs={"traj": traj, "fps": float(fps)},
+            inputs={"traj": trajectory_inputs(traj), "fps": float(fps)},
+            code=("studykit.metrics",) + PLANNER_CODE)
+        for name, traj in trajectories.items()
+    ]
+
+
+def trajectory_inputs(traj) -> dict[str, Any]:
+    """What identifies a trajectory: its arrays, method and shot (not its solver timings)."""
+    return {
+        "t": traj.t, "states": traj.states, "inputs": traj.inputs, "theta": traj.theta,
+        "theta_rate": traj.theta_rate, "progress_input": traj.progress_input, "method": traj.method,
+        "shot": traj.shot,
+    }
+
+
+def _overlay_objects(names: Sequence[str]) -> list:
+    from .. import render
+
+    unknown = [n for n in names if n not in OVERLAYS]
+    if unknown:
+        raise BatchError(f"render job: unknown overlays {unknown}; expected some of {list(OVERLAYS)}")
+    build = {"thirds": render.thirds_grid, "box": render.target_box, "intent": render.intended_cross, "label": render.method_label}
+    return [build[n]() for n in names]
+
+
+def _render(traj, scene: str, path: str, resolution: tuple[int, int], fps: float, overlays: tuple[str, ...], shadows: bool) -> str:
+    """Worker side of a render job: the clip at ``path`` (returns the path)."""
+    from .. import render
+
+    render.render_video(
+        load_scene_ref(scene), traj, path, fps=fps, resolution=tuple(resolution),
+        overlays=_overlay_objects(overlays), shadows=shadows, progress=False,
+    )
+    return str(path)
+
+
+def render_job(
+    traj,
+    scene: str,
+    path: str | os.PathLike,
+    *,
+    resolution: tuple[int, int] = (640, 360),
+    fps: float = 30.0,
+    overlays: Sequence[str] = (),
+    shadows: bool = True,
+    name: str | None = None,
+) -> Job:
+    """A :class:`Job` rendering ``traj`` in ``scene`` (a reference as in :func:`plan_job`) to the
+    MP4 ``path``, with named ``overlays`` (:data:`OVERLAYS`). Cached: a re-run with the same
+    trajectory and settings skips the render while the file exists."""
+    overlays = tuple(overlays)
+    _overlay_objects(overlays)  # fail early, in the caller, on a misspelt overlay
+    path = str(Path(path).resolve())
+    return Job(
+        name=name or Path(path).stem,
+        func=_render,
+        kwargs={"traj": traj, "scene": scene, "path": path, "resolution": tuple(resolution), "fps": float(fps),
+                "overlays": overlays, "shadows": bool(shadows)},
+        inputs={"traj": trajectory_inputs(traj), "scene": scene_inputs(scene), "path": path,
+                "resolution": list(resolution), "fps": float(fps), "overlays": list(overlays), "shadows": bool(shadows)},
+        code=RENDER_CODE,
+        outputs=(path,),
+    )
