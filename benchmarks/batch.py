@@ -30,8 +30,8 @@ def load_example_shots(n_shots: int | None = None, folder=None) -> list:
     """The example study's shots (sorted by shot id) with true targets; the first ``n_shots``."""
     from studykit import io
     from studykit import scene as scene_mod
-    from studykit.demo import locate
-    from studykit.example_study import with_true_targets
+    from studykit.pipeline.demo import locate
+    from studykit.datasets.example_study import with_true_targets
 
     table = io.load_sessions(locate(folder or "data/example-study", must_exist=True), pattern="*.session.json")
     table = table.sort_values("shot_id", kind="stable")

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import pytest
 
-from studykit import cli, workflow
-from studykit.demo import locate
+from studykit import cli
+from studykit.pipeline import workflow
+from studykit.pipeline.demo import locate
 
 pytest.importorskip("studykit.planner")
 scene_mod = pytest.importorskip("studykit.scene")
-from studykit.example_study import with_true_targets  # noqa: E402
+from studykit.datasets.example_study import with_true_targets  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,7 @@ from studykit import batch
 
 planner = pytest.importorskip("studykit.planner", reason="the planner package is not importable yet")
 scene_mod = pytest.importorskip("studykit.scene", reason="the scene package is not importable yet")
-from studykit.example_study import design_shot, participants, with_true_targets  # noqa: E402
+from studykit.datasets.example_study import design_shot, participants, with_true_targets  # noqa: E402
 
 METHODS = ("ours", "ang", "lookat")
 

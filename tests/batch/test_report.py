@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 from matplotlib.figure import Figure
 
-from studykit import report
+from studykit.pipeline import report
 from studykit.errors import ReportError
 
 ENV = {  # a fixed environment, so the test does not depend on the machine

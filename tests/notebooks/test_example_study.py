@@ -11,8 +11,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from studykit import example_study as ex
-from studykit.demo import locate
+from studykit.datasets import example_study as ex
+from studykit.pipeline.demo import locate
 from studykit.geometry import project_world
 
 io = pytest.importorskip("studykit.io")

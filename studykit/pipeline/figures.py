@@ -15,9 +15,9 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .errors import ShotError
-from .geometry import project, world_to_view
-from .model import VehicleLimits
+from ..errors import ShotError
+from ..geometry import project, world_to_view
+from ..model import VehicleLimits
 
 __all__ = [
     "METHOD_COLOURS",
@@ -53,7 +53,7 @@ def _as_dict(trajectories) -> dict[str, object]:
 def _target_screen(traj, fps: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Times (F,), projected target centre ``u``, ``v`` (F,) (NaN behind the camera) and the
     progress θ of every frame."""
-    from .planner import reference
+    from ..planner import reference
 
     shot = traj.shot
     smp = traj.resample(fps)
@@ -73,7 +73,7 @@ def screen_position_figure(trajectories, *, fps: float = 15.0, rule: str = "thir
     crosses mark the participant's intended position at each keyframe. Outside ±1 the
     target centre has left the image (shaded).
     """
-    from .planner import reference
+    from ..planner import reference
 
     trajs = _as_dict(trajectories)
     first = next(iter(trajs.values()))

@@ -1,6 +1,7 @@
-"""Run the example study end to end: ``python -m studykit.demo`` (what ``make demo`` runs).
+"""Run the example study end to end: ``python -m studykit.pipeline.demo`` (what ``make demo`` runs).
 
-Executes the study notebooks ``notebooks/01_…ipynb`` … ``07_…ipynb`` in order with papermill,
+Executes the study notebooks in order with papermill — their source is the jupytext percent
+script ``notebooks/NN_name.py`` (paired with ``NN_name.ipynb``, see ``notebooks/README.md``) —
 each into ``<out>/notebooks/`` with its parameters injected, all writing into one study output
 folder (default ``study-output/``): session table, identified targets, plans, clips, the clip
 selection and survey definition, simulated responses and the analysis. Then it builds the
@@ -23,13 +24,15 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from .errors import StudykitError
+from ..errors import StudykitError
 
 __all__ = [
     "DemoError",
     "repo_root",
     "locate",
     "notebooks",
+    "read_notebook",
+    "KERNEL_ENV",
     "run",
     "main",
     "DEFAULT_OUT",
@@ -52,7 +55,7 @@ def repo_root(start: str | os.PathLike | None = None) -> Path:
     for folder in (here, *here.parents):
         if (folder / "pyproject.toml").is_file() and (folder / "notebooks").is_dir():
             return folder
-    fallback = Path(__file__).resolve().parents[1]
+    fallback = Path(__file__).resolve().parents[2]
     if (fallback / "notebooks").is_dir():
         return fallback
     raise DemoError(
@@ -73,12 +76,31 @@ def locate(path: str | os.PathLike, *, must_exist: bool = False) -> Path:
 
 
 def notebooks(folder: str | os.PathLike | None = None) -> list[Path]:
-    """The study notebooks ``NN_*.ipynb`` in ``folder`` (default ``<repo>/notebooks``), in order."""
+    """The study notebooks of ``folder`` (default ``<repo>/notebooks``) in order: each
+    ``NN_name.py`` jupytext percent script (the source), else ``NN_name.ipynb`` when a notebook
+    has no script."""
     nb_dir = Path(folder) if folder is not None else repo_root() / "notebooks"
-    found = sorted(p for p in nb_dir.glob("[0-9][0-9]_*.ipynb"))
+    found: dict[str, Path] = {p.stem: p for p in nb_dir.glob("[0-9][0-9]_*.ipynb")}
+    found.update({p.stem: p for p in nb_dir.glob("[0-9][0-9]_*.py")})
     if not found:
-        raise DemoError(f"no study notebooks (NN_name.ipynb) in {nb_dir}")
-    return found
+        raise DemoError(f"no study notebooks (NN_name.py or NN_name.ipynb) in {nb_dir}")
+    return [found[name] for name in sorted(found)]
+
+
+def read_notebook(path: str | os.PathLike):
+    """The notebook ``path`` (a jupytext ``.py`` script or an ``.ipynb``) as an nbformat node."""
+    import jupytext
+
+    path = Path(path)
+    try:
+        return jupytext.read(path)
+    except (OSError, ValueError) as exc:
+        raise DemoError(f"{path}: cannot be read as a notebook ({exc})") from None
+
+
+#: Environment of the notebook kernels the demo starts: no progress bars in the saved
+#: notebooks (tqdm would store them frozen at 0 %) and no open3d banner.
+KERNEL_ENV = {"TQDM_DISABLE": "1", "OPEN3D_DISABLE_WEB_VISUALIZER": "true"}
 
 
 def _declared(path: Path) -> dict[str, Any]:
@@ -126,8 +148,6 @@ def run(
     notebook with the error is kept in ``<out>/notebooks/``. Returns the run record written
     to ``<out>/run.json``.
     """
-    import papermill
-
     from .report import build_report, write_json
 
     out_dir = locate(out)
@@ -153,35 +173,20 @@ def run(
         except (OSError, ValueError, AttributeError):
             previous = {}
     start = time.perf_counter()
-    for i, nb in enumerate(chosen, 1):
-        if progress:  # papermill draws a bar over each notebook's cells below this line
-            print(f"[{i}/{len(chosen)}] {nb.stem}", file=sys.stderr, flush=True)
-        declared = _declared(nb)
-        params = {k: v for k, v in common.items() if k in declared}
-        entry: dict[str, Any] = {"name": nb.stem, "parameters": {**declared, **params},
-                                 "injected": sorted(params), "status": "running"}
-        t0 = time.perf_counter()
-        try:
-            papermill.execute_notebook(
-                str(nb),
-                str(executed / nb.name),
-                parameters=params,
-                kernel_name=kernel,
-                cwd=str(nb.parent),
-                progress_bar=progress,
-                request_save_on_cell_execute=False,
-            )
-        except Exception as exc:  # papermill wraps the cell's error; name the notebook and cell
-            entry.update(status="failed", seconds=time.perf_counter() - t0, error=_failure(nb, exc))
-            record["notebooks"].append(entry)
-            write_json(run_path, record)
-            raise DemoError(
-                f"study notebook failed: {entry['error']}\n(executed notebook with the traceback: {executed / nb.name})"
-            ) from None
-        entry.update(status="ok", seconds=round(time.perf_counter() - t0, 2))
-        record["notebooks"].append(entry)
-        previous.pop(nb.stem, None)
-        write_json(run_path, record)
+    # tqdm reads TQDM_* variables when it is imported: import it (through papermill) before
+    # setting them, so that this process keeps its own progress bar over the cells
+    import papermill  # noqa: F401
+
+    saved_env = {k: os.environ.get(k) for k in KERNEL_ENV}
+    os.environ.update(KERNEL_ENV)  # kernels inherit the environment of this process
+    try:
+        _run_all(chosen, executed, common, record, previous, run_path, kernel, progress)
+    finally:
+        for k, v in saved_env.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
     if previous:
         record["notebooks"] = sorted(record["notebooks"] + list(previous.values()), key=lambda e: e["name"])
     record["seconds"] = round(time.perf_counter() - start, 2)
@@ -193,8 +198,51 @@ def run(
     return record
 
 
+def _run_all(chosen, executed, common, record, previous, run_path, kernel, progress) -> None:
+    """Execute ``chosen`` in order into ``executed``, appending to ``record`` (see :func:`run`)."""
+    import nbformat
+    import papermill
+
+    from .report import write_json
+
+    for i, nb in enumerate(chosen, 1):
+        if progress:  # papermill draws a bar over each notebook's cells below this line
+            print(f"[{i}/{len(chosen)}] {nb.stem}", file=sys.stderr, flush=True)
+        target = executed / f"{nb.stem}.ipynb"
+        # the source as a notebook file first: papermill reads its parameters cell from there
+        # and executes it in place; the kernel's working folder is the executed notebook's,
+        # so the relative media paths it displays resolve next to it
+        nbformat.write(read_notebook(nb), target)
+        declared = _declared(target)
+        params = {k: v for k, v in common.items() if k in declared}
+        entry: dict[str, Any] = {"name": nb.stem, "parameters": {**declared, **params},
+                                 "injected": sorted(params), "status": "running"}
+        t0 = time.perf_counter()
+        try:
+            papermill.execute_notebook(
+                str(target),
+                str(target),
+                parameters=params,
+                kernel_name=kernel,
+                cwd=str(executed),
+                progress_bar=progress,
+                request_save_on_cell_execute=False,
+            )
+        except Exception as exc:  # papermill wraps the cell's error; name the notebook and cell
+            entry.update(status="failed", seconds=time.perf_counter() - t0, error=_failure(nb, exc))
+            record["notebooks"].append(entry)
+            write_json(run_path, record)
+            raise DemoError(
+                f"study notebook failed: {entry['error']}\n(executed notebook with the traceback: {target})"
+            ) from None
+        entry.update(status="ok", seconds=round(time.perf_counter() - t0, 2))
+        record["notebooks"].append(entry)
+        previous.pop(nb.stem, None)
+        write_json(run_path, record)
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m studykit.demo", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m studykit.pipeline.demo", description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", default=DEFAULT_OUT, help=f"study output folder (default: {DEFAULT_OUT})")
     parser.add_argument("--report", default=DEFAULT_REPORT, help=f"report file (default: {DEFAULT_REPORT})")
     parser.add_argument("--small", action="store_true", help="the tiny parameter set of the tests")

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import StudykitError, StudykitWarning
+from ..errors import StudykitError, StudykitWarning
 
 __all__ = [
     "WorkflowError",
@@ -59,7 +59,7 @@ def load_study(folder: str | os.PathLike, max_shots: int | None = None, pattern:
     """The session files in ``folder`` as one table (:func:`studykit.io.load_sessions`), one
     row per shot sorted by shot id; only the first ``max_shots`` when given (the small
     parameter set of the tests)."""
-    from . import io
+    from .. import io
 
     table = io.load_sessions(folder, pattern=pattern).sort_values("shot_id", kind="stable").reset_index(drop=True)
     if max_shots is not None:
@@ -71,7 +71,7 @@ def load_study(folder: str | os.PathLike, max_shots: int | None = None, pattern:
 
 def load_scenes(names: Iterable[str]) -> dict[str, Any]:
     """``{name: Scene}`` for the example scenes or scene files ``names``."""
-    from .batch import load_scene_ref
+    from ..batch import load_scene_ref
 
     return {name: load_scene_ref(name) for name in dict.fromkeys(names)}
 
@@ -89,7 +89,7 @@ def identify_all(table, scenes: Mapping[str, Any], *, progress: bool = True, **o
     import pandas as pd
     from tqdm.auto import tqdm
 
-    from . import identify
+    from .. import identify
 
     shots, reports = [], []
     for row in tqdm(list(table.itertuples()), desc="identifying targets", unit="shot", disable=not progress):
@@ -108,10 +108,10 @@ def identify_all(table, scenes: Mapping[str, Any], *, progress: bool = True, **o
     return out, pd.concat(reports, ignore_index=True)
 
 
-def save_sessions(table, folder: str | os.PathLike, *, tool: str = "studykit.workflow") -> list[Path]:
+def save_sessions(table, folder: str | os.PathLike, *, tool: str = "studykit.pipeline.workflow") -> list[Path]:
     """Write the shots of ``table`` as session files into ``folder``, one per participant
     and scene (``<participant>_<scene>.session.json``); returns the paths."""
-    from . import io
+    from .. import io
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -175,7 +175,7 @@ def save_plans(plans, folder: str | os.PathLike, options=None) -> list[Path]:
     """Write every plan as ``<folder>/<shot_id>/<method>.csv`` + ``.json``
     (:func:`studykit.io.save_trajectory`, without wall-clock timings); ``options``
     (``PlannerOptions``) are recorded in each sidecar. Returns the CSV paths."""
-    from . import io
+    from .. import io
 
     folder = Path(folder)
     opts = dataclasses.asdict(options) if options is not None else None
@@ -192,7 +192,7 @@ def load_plans(folder: str | os.PathLike, table=None):
     from ``table`` when given, else from each plan's shot)."""
     import pandas as pd
 
-    from . import io
+    from .. import io
 
     folder = Path(folder)
     files = sorted(folder.glob("*/*.csv"))
@@ -219,7 +219,7 @@ def metrics_table(plans, fps: float = 30.0, *, executor=None, cache=None, max_wo
     wall-clock columns; one row per plan with shot_id, participant, expertise, method, ..."""
     import pandas as pd
 
-    from . import batch
+    from .. import batch
 
     trajs = {f"{r.shot_id}/{r.method}": r.trajectory for r in plans.itertuples()}
     result = batch.run(batch.summary_jobs(trajs, fps), executor, cache=cache, max_workers=max_workers,
@@ -269,7 +269,7 @@ def render_clips(plans, folder: str | os.PathLike, *, resolution=(640, 360), fps
     """Render every plan of ``plans`` to ``<folder>/<shot_id>/<method><suffix>.mp4`` through
     the batch layer (a process per core: the renderer is single-threaded). Returns the
     table of plans with a ``clip`` column."""
-    from . import batch
+    from .. import batch
 
     folder = Path(folder)
     jobs = []
@@ -285,8 +285,8 @@ def render_clips(plans, folder: str | os.PathLike, *, resolution=(640, 360), fps
 
 
 def _render_items_job(selection, plans, scene: str, out_folder: str, options: dict) -> list[dict]:
-    from . import study
-    from .batch import load_scene_ref
+    from .. import study
+    from ..batch import load_scene_ref
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", StudykitWarning)
@@ -303,7 +303,7 @@ def render_survey_items(selection, plans, media_folder: str | os.PathLike, *, ex
     selection order."""
     import pandas as pd
 
-    from . import batch
+    from .. import batch
 
     media = str(Path(media_folder).resolve())
     Path(media).mkdir(parents=True, exist_ok=True)
