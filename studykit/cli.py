@@ -1,98 +1,298 @@
 """The ``studykit`` command line.
 
 Each area contributes its subcommands through ``register(subparsers)`` in its own ``cli``
-module; this file only collects them, so that a missing optional part shows up as a clear
-message instead of an import error at start-up.
+module. Only the module of the command being run is imported, so a missing optional part
+(say, pymavlink for ``studykit flight``) stops that one command with the ``pip install``
+line that brings it, while every other command keeps working; ``studykit --help`` lists every
+command without importing any of them.
+
+Help texts show their defaults; docstrings' reStructuredText markup is removed on the way out.
+Errors from the library are printed as one line, with the library's argument names replaced by
+the flag the user typed (``method=`` → ``--method``).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import inspect
+import re
 import sys
+from dataclasses import dataclass
 
-from .errors import StudykitError
+from .errors import MissingDependency, StudykitError
 
-__all__ = ["main", "build_parser"]
-
-# Modules that contribute subcommands, in the order they appear in --help.
-_AREAS = ("studykit.io.cli", "studykit.identify.cli", "studykit.render.cli", "studykit.study.cli", "studykit.flight.cli", "studykit.batch.cli")
+__all__ = ["main", "build_parser", "COMMANDS"]
 
 
-def _load_scene(name_or_path: str):
-    from pathlib import Path
+@dataclass(frozen=True)
+class Command:
+    """A top-level command: the module whose ``register(subparsers)`` adds it, the install
+    extra it needs and its one-line help (shown without importing the module)."""
 
-    from . import scene
+    module: str
+    extra: str
+    help: str
 
-    if Path(name_or_path).exists():
-        return scene.load_scene(name_or_path)
-    return scene.example(name_or_path)
+
+COMMANDS: dict[str, Command] = {
+    "plan": Command("studykit.cli", "planner,io,scene", "plan the shots of a keyframe file with one or all methods"),
+    "identify": Command("studykit.identify.cli", "identify,io", "find each keyframe's target in a scene from its box"),
+    "io": Command("studykit.io.cli", "io", "keyframe files: list formats, show a file, export a plan"),
+    "render": Command("studykit.render.cli", "render", "render frames of a scene and the renderer's figures"),
+    "survey": Command("studykit.study.cli", "survey", "build, serve and export the perceptual study's questionnaires"),
+    "flight": Command("studykit.flight.cli", "flight", "fly plans over MAVLink (replay, dry run, simulated vehicle)"),
+    "batch": Command("studykit.batch.cli", "batch", "plan or render many shots in parallel, cached"),
+}
+
+_ROLE = re.compile(r":(?:[a-z]+:)+`~?([^`<]*?)(?:\s*<[^>]*>)?`")
+_LITERAL = re.compile(r"``([^`]*)``")
+
+
+def plain(text: str | None) -> str | None:
+    """``text`` without reStructuredText roles and literals (``:func:`x``` → ``x``)."""
+    if text is None:
+        return None
+    text = inspect.cleandoc(text)
+    return _LITERAL.sub(r"\1", _ROLE.sub(lambda m: m.group(1).rsplit(".", 1)[-1] if m.group(0).find("~") > 0 else m.group(1), text))
+
+
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Defaults shown after each help text (not for flags without a meaningful default)."""
+
+    def _get_help_string(self, action):
+        help_text = action.help or ""
+        if "%(default)" in help_text or action.default in (None, False, argparse.SUPPRESS) or not action.option_strings:
+            return help_text
+        if "default" in help_text.lower():
+            return help_text
+        if isinstance(action.default, (list, tuple)):
+            return help_text + f" (default: {' '.join(map(str, action.default))})"
+        return help_text + " (default: %(default)s)"
+
+
+class Parser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose subcommands inherit its formatter, get their help as
+    description when they have none, and print plain text."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", _Formatter)
+        for key in ("description", "epilog"):
+            kwargs[key] = plain(kwargs.get(key))
+        super().__init__(*args, **kwargs)
+
+    def add_subparsers(self, **kwargs):
+        kwargs.setdefault("parser_class", Parser)
+        action = super().add_subparsers(**kwargs)
+        add_parser = action.add_parser
+
+        def add_with_description(name, **kw):
+            kw["help"] = plain(kw.get("help"))
+            if kw.get("help") and not kw.get("description"):
+                kw["description"] = kw["help"][:1].upper() + kw["help"][1:] + "."
+            return add_parser(name, **kw)
+
+        action.add_parser = add_with_description
+        return action
+
+    def add_argument(self, *args, **kwargs):
+        if "help" in kwargs:
+            kwargs["help"] = plain(kwargs["help"])
+        return super().add_argument(*args, **kwargs)
+
+    def add_argument_group(self, *args, **kwargs):
+        group = super().add_argument_group(*args, **kwargs)
+        add = group.add_argument
+
+        def add_plain(*a, **kw):
+            if "help" in kw:
+                kw["help"] = plain(kw["help"])
+            return add(*a, **kw)
+
+        group.add_argument = add_plain
+        return group
+
+
+# --------------------------------------------------------------------------- flag names in errors
+
+#: Library argument names → the flag the CLI takes for them, per command (``*`` = every command).
+FLAG_NAMES: dict[str, dict[str, str]] = {
+    "*": {"method": "--method", "format": "--format", "scene": "--scene", "origin": "--origin",
+          "resolution": "--resolution", "fps": "--fps", "out": "--out"},
+    "plan": {"N": "--stages", "solver": "--solver", "export": "--export"},
+    "flight": {"radius_m": "--fence-radius", "Geofence": "the fence", "connection": "--connect"},
+    "batch": {"N": "--N", "rule": "--rule", "methods": "--methods", "workers": "--workers"},
+}
+
+
+def cli_message(message: str, command: str | None) -> str:
+    """``message`` with Python keyword syntax (``method='ang'``, ``format=...``) turned into the
+    command's flags (``--method ang``), so that the fix it suggests can be typed as is."""
+    names = {**FLAG_NAMES["*"], **FLAG_NAMES.get(command or "", {})}
+    for name, flag in names.items():
+        if not flag.startswith("--"):
+            continue
+        # name='value' / name="value" / name=value  →  --flag value
+        message = re.sub(rf"(?<![\w.-]){re.escape(name)}=(['\"]?)([^'\",)\s]+)\1", rf"{flag} \2", message)
+        # a bare `name=` (e.g. "pass origin=") → the flag
+        message = re.sub(rf"(?<![\w.-]){re.escape(name)}=(?=[\s,.)]|$)", flag, message)
+    return message
+
+
+# --------------------------------------------------------------------------- studykit plan
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
-    """Plan every shot of a file with the chosen methods; write trajectory CSV + JSON pairs."""
+    """Plan every shot of a file with the chosen methods; writes ``OUT/<shot_id>/<method>.csv``
+    and ``.json`` (the layout ``studykit batch plan`` writes and ``studykit batch render``
+    reads). Methods that frame targets need each keyframe's target: with ``--scene`` they are
+    identified from the keyframes' boxes first; without, those methods are skipped with the
+    command that identifies them, and the others are still planned."""
     from pathlib import Path
 
-    from . import io
-    from .planner import PlannerOptions, plan
-    from .shot import METHODS
+    from . import batch, io
+    from . import scene as scene_mod
+    from .pipeline import workflow
+    from .planner import PlannerOptions
 
-    methods = list(METHODS) if "all" in args.method else args.method
-    shots = io.load_shots(args.file, args.format)
-    ray_cast = _load_scene(args.scene).center_ray_cast if args.scene else None
+    methods = list(_methods()) if "all" in args.method else list(dict.fromkeys(args.method))
+    shots = list(io.load_shots(args.file, args.format))
+    scene = scene_mod.resolve(args.scene, where="--scene") if args.scene else None
     options = PlannerOptions(N=args.stages, solver=args.solver)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    for shot in shots:
-        for method in methods:
-            traj = plan(shot, method, options, ray_cast=ray_cast)
-            csv_path, _ = io.save_trajectory(traj, out / f"{shot.shot_id}.{method}")
-            line = (
-                f"{shot.shot_id:>20s} {method:>8s}  T = {traj.end_time:6.2f} s  "
-                f"{traj.stats.get('iterations', '?'):>4} it  {traj.stats.get('solve_time_s', float('nan')):6.3f} s  -> {csv_path}"
+
+    needs = [m for m in methods if _needs_targets(m)]
+    untargeted = [s for s in shots if any(k.target is None for k in s.keyframes)]
+    if needs and untargeted:
+        if scene is not None:
+            from .identify import identify_targets
+
+            print(f"identifying targets of {len(untargeted)} shot(s) in {args.scene} from the keyframes' boxes")
+            found = {s.shot_id: identify_targets(s, scene) for s in untargeted}
+            shots = [found.get(s.shot_id, s) for s in shots]
+        else:
+            ids = ", ".join(s.shot_id for s in untargeted)
+            print(
+                f"skipping {', '.join(needs)} for {ids}: keyframes without targets. Identify them first:\n"
+                f"  studykit identify {args.file} --scene SCENE -o with-targets.json\n"
+                f"or pass --scene so that plan identifies them from the keyframes' boxes",
+                file=sys.stderr,
             )
-            if args.export:
-                report = io.export(traj, out / f"{shot.shot_id}.{method}.{args.export}", args.export)
-                line += f"  ({args.export}: {report.n_waypoints} waypoints)"
-            print(line)
-    return 0
+    jobs = [
+        batch.plan_job(s, m, options, scene=args.scene)
+        for s in shots for m in methods
+        if not (_needs_targets(m) and any(k.target is None for k in s.keyframes))
+    ]
+    if not jobs:
+        print("nothing to plan", file=sys.stderr)
+        return 1
+    result = batch.run(jobs, executor=batch.SerialExecutor(), cache=False, progress=not args.quiet, errors="collect")
+    table = _shots_table(shots)
+    plans = workflow.plans_table(result, table)
+    out = Path(args.out)
+    workflow.save_plans(plans, out, options)
+    for r in result:
+        if not r.ok:
+            print(f"{r.name:>28s}  failed: {cli_message(str(r.error), 'plan')}", file=sys.stderr)
+            continue
+        traj = r.value
+        line = (f"{r.name:>28s}  T = {traj.end_time:6.2f} s  {traj.stats.get('iterations', '?'):>4} it  "
+                f"-> {out / traj.shot.shot_id / traj.method}.csv")
+        if args.export:
+            target = out / traj.shot.shot_id / f"{traj.method}.{args.export}"
+            report = io.export(traj, target, args.export)
+            line += f"  ({args.export}: {report.n_waypoints} waypoints)"
+        print(line)
+    failed = sum(not r.ok for r in result)
+    print(f"{len(result) - failed} of {len(result)} plans written to {out}")
+    return 1 if failed or len(jobs) < len(shots) * len(methods) else 0
 
 
-def _register_plan(sub) -> None:
+def _shots_table(shots):
+    import pandas as pd
+
+    return pd.DataFrame({
+        "participant": [s.participant for s in shots], "expertise": None,
+        "scene": [s.scene for s in shots], "shot_id": [s.shot_id for s in shots], "shot": shots,
+    })
+
+
+def _methods() -> tuple[str, ...]:
     from .shot import METHODS
 
-    p = sub.add_parser("plan", help="plan the shots of a keyframe file", description=_cmd_plan.__doc__)
+    return tuple(METHODS)
+
+
+def _needs_targets(method: str) -> bool:
+    """Whether ``method`` frames the keyframes' targets (LOOK-AT and ANG need none)."""
+    return method in ("ours", "ours-cf")
+
+
+def register(sub) -> None:
+    """Add ``studykit plan``."""
+    p = sub.add_parser("plan", help=COMMANDS["plan"].help, description=plain(_cmd_plan.__doc__))
     p.add_argument("file", help="a keyframe file studykit can import (session JSON, KML, Litchi CSV, .plan, ...)")
-    p.add_argument("--format", default=None, help="file format name (default: by suffix and content)")
-    p.add_argument("--method", nargs="+", default=["ours"], choices=[*METHODS, "all"], help="method(s) to plan with")
-    p.add_argument("--scene", default=None, help="example scene name or mesh file, for LOOK-AT's centre rays")
-    p.add_argument("--stages", type=int, default=100, help="horizon length N (default 100)")
+    p.add_argument("--format", default=None, help="file format name, see `studykit io formats` (default: by suffix and content)")
+    p.add_argument("--method", nargs="+", default=["ours"], choices=[*_methods(), "all"], help="method(s) to plan with")
+    p.add_argument("--scene", default=None,
+                   help="scene the shot is in: an example name, city:SEED or a scene file (targets from boxes, LOOK-AT's rays)")
+    p.add_argument("--stages", type=int, default=100, help="horizon length N")
     p.add_argument("--solver", default="ipopt", choices=["ipopt", "fatrop"], help="NLP solver")
-    p.add_argument("--out", default="plans", help="output folder (default ./plans)")
+    p.add_argument("--out", default="plans", help="output folder, created if missing")
     p.add_argument("--export", default=None, help="also export each plan to a mission format (e.g. litchi, qgc-plan, wpml, kml)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_plan)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+# --------------------------------------------------------------------------- the parser
+
+
+def _command_of(argv: list[str]) -> str | None:
+    for arg in argv:
+        if not arg.startswith("-"):
+            return arg if arg in COMMANDS else None
+    return None
+
+
+def _load(name: str):
+    command = COMMANDS[name]
+    try:
+        return importlib.import_module(command.module)
+    except ModuleNotFoundError as exc:
+        missing = exc.name or ""
+        if missing.split(".")[0] == "studykit":  # our own package is broken: that is a bug, show it
+            raise
+        raise MissingDependency(
+            f"`studykit {name}` needs the optional dependency {missing!r}, which is not installed; "
+            f"install it with:  pip install 'studykit[{command.extra}]'"
+        ) from None
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser with every command listed; only ``command``'s module is imported to add its
+    arguments (all of them when ``command`` is ``"*"``, as the tests use it)."""
+    parser = Parser(
         prog="studykit",
         description="Plan drone camera shots that frame their targets, and run perceptual studies of them.",
+        epilog="Run `studykit COMMAND --help` for a command's options.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    _register_plan(sub)
-    for name in _AREAS:
-        try:
-            module = importlib.import_module(name)
-        except ModuleNotFoundError as exc:
-            if exc.name != name:  # the area exists but one of its dependencies is missing
-                raise
-            continue
-        module.register(sub)
+    for name, spec in COMMANDS.items():
+        if command == "*" or name == command:
+            module = _load(name)
+            module.register(sub) if name != "plan" else register(sub)
+        else:
+            sub.add_parser(name, help=spec.help, add_help=False)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    command = _command_of(argv)
+    try:
+        parser = build_parser(command)
+    except MissingDependency as exc:
+        print(f"studykit {command}: error: {exc}", file=sys.stderr)
+        return 1
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
@@ -100,7 +300,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         result = args.func(args)
     except StudykitError as exc:
-        print(f"studykit {args.command}: error: {exc}", file=sys.stderr)
+        print(f"studykit {args.command}: error: {cli_message(str(exc), args.command)}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print(f"studykit {args.command}: interrupted", file=sys.stderr)

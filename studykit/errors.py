@@ -23,6 +23,8 @@ __all__ = [
     "ReportError",
     "StudykitWarning",
     "EditorError",
+    "MissingDependency",
+    "PlannerArgumentError",
 ]
 
 
@@ -95,3 +97,25 @@ class CommandRejected(FlightError):
         self.result = int(result)
         self.result_name = result_name
         self.status_text = status_text
+
+
+class SurveyRequestError(SurveyError):
+    """A survey web request that is refused: ``status`` is the HTTP status (always 4xx),
+    ``message`` says what was expected, ``back`` is the app-relative link a participant can
+    follow from the error page (None: no link)."""
+
+    def __init__(self, status: int, message: str, back: str | None = None):
+        super().__init__(message)
+        self.status = int(status)
+        self.message = message
+        self.back = back
+
+
+class MissingDependency(StudykitError, ImportError):
+    """An optional dependency of the part being used is not installed; the message names the
+    ``pip install 'studykit[extra]'`` line that brings it."""
+
+
+class PlannerArgumentError(StudykitError, ValueError):
+    """A planner argument is invalid (unknown method, wrong type, bad option): names the
+    argument and what was expected. Infeasible shots stay :class:`PlanningError`."""
