@@ -54,7 +54,7 @@ bench: $(STAMP)
 	$(PY) -m benchmarks
 
 demo: $(STAMP)
-	$(PY) -m studykit.demo
+	$(PY) -m studykit.pipeline.demo
 
 # Regenerate the pins from the current venv (run after changing dependencies).
 lock: $(STAMP)
