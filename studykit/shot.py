@@ -127,18 +127,13 @@ class Target:
         return self.center - np.array([0.0, self.height / 2, 0.0])
 
     def __eq__(self, other: object) -> bool:
+        """Equal when their dicts agree, numbers to 1e-12 relative (as :class:`Shot`), so that a
+        target read back from a file equals the one written."""
         if not isinstance(other, Target):
             return NotImplemented
-        return (
-            np.array_equal(self.center, other.center)
-            and self.radius == other.radius
-            and self.height == other.height
-            and self.name == other.name
-            and self.object_id == other.object_id
-        )
+        return _close(self.to_dict(), other.to_dict())
 
-    def __hash__(self) -> int:
-        return hash((tuple(self.center), self.radius, self.height, self.name, self.object_id))
+    __hash__ = None  # type: ignore[assignment]  # tolerant equality cannot have a consistent hash
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {
@@ -216,13 +211,11 @@ class Keyframe:
         return dataclasses.replace(self, **changes)
 
     def __eq__(self, other: object) -> bool:
+        """Equal when their dicts agree, numbers to 1e-12 relative (as :class:`Shot`): a
+        degrees/radians round trip through a file changes the last bits."""
         if not isinstance(other, Keyframe):
             return NotImplemented
-        return (
-            np.array_equal(self.position, other.position)
-            and (self.yaw, self.pitch, self.target, self.target_box, self.intended_screen, self.description)
-            == (other.yaw, other.pitch, other.target, other.target_box, other.intended_screen, other.description)
-        )
+        return _close(self.to_dict(), other.to_dict())
 
     __hash__ = None  # type: ignore[assignment]
 

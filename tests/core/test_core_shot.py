@@ -74,6 +74,22 @@ def test_shot_dict_round_trip(rows):
     assert again == shot
     for a, b in zip(again.keyframes, shot.keyframes):
         assert a.yaw == pytest.approx(b.yaw, abs=1e-12)
+        # equality of the parts agrees with equality of the whole after the round trip
+        assert a == b and a.target == b.target
+
+
+def test_equality_is_one_rule_for_shots_keyframes_and_targets():
+    """Shot, Keyframe and Target all compare their dicts with numbers to 1e-12 relative: a
+    degrees/radians round trip (last bits) is equal, a real change (1e-6 rad, 1 mm) is not."""
+    t = Target(center=[1.0, 2.0, 3.0], radius=4.0, height=5.0)
+    kf = Keyframe(position=[0.0, 10.0, 0.0], yaw=0.3, pitch=-0.2, target=t)
+    assert Keyframe.from_dict(kf.to_dict()) == kf
+    assert kf.replace(yaw=math.radians(math.degrees(0.3))) == kf
+    assert kf.replace(yaw=0.3 + 1e-6) != kf
+    assert kf.replace(position=[0.0, 10.001, 0.0]) != kf
+    assert Target(center=[1.0, 2.0, 3.0 + 1e-3], radius=4.0, height=5.0) != t
+    with pytest.raises(TypeError):
+        hash(t)  # a tolerant equality has no consistent hash
 
 
 def _traj(N=10, T=5.0):
