@@ -145,9 +145,10 @@ def cli_message(message: str, command: str | None) -> str:
 def _cmd_plan(args: argparse.Namespace) -> int:
     """Plan every shot of a file with the chosen methods; writes ``OUT/<shot_id>/<method>.csv``
     and ``.json`` (the layout ``studykit batch plan`` writes and ``studykit batch render``
-    reads). Methods that frame targets need each keyframe's target: with ``--scene`` they are
-    identified from the keyframes' boxes first; without, those methods are skipped with the
-    command that identifies them, and the others are still planned."""
+    reads). The scene is ``--scene``, else the example scene the file's shots name. Methods
+    that frame targets need each keyframe's target: in a scene they are identified from the
+    keyframes' boxes first; without one, those methods are skipped with the command that
+    identifies them, and the others are still planned."""
     from pathlib import Path
 
     from . import batch, io
@@ -157,28 +158,32 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
     methods = list(_methods()) if "all" in args.method else list(dict.fromkeys(args.method))
     shots = list(io.load_shots(args.file, args.format))
-    scene = scene_mod.resolve(args.scene, where="--scene") if args.scene else None
+    scene_ref = args.scene or _session_scene(shots)
+    scene = scene_mod.resolve(scene_ref, where="--scene") if scene_ref else None
+    named = {s.scene for s in shots if s.scene}
+    if args.scene and named and named != {args.scene}:
+        print(f"note: the file's shots say scene {', '.join(sorted(named))}; planning in --scene {args.scene}", file=sys.stderr)
     options = PlannerOptions(N=args.stages, solver=args.solver)
 
     needs = [m for m in methods if _needs_targets(m)]
     untargeted = [s for s in shots if any(k.target is None for k in s.keyframes)]
-    if needs and untargeted:
-        if scene is not None:
-            from .identify import identify_targets
+    boxed = [s for s in untargeted if all(k.target is not None or k.target_box is not None for k in s.keyframes)]
+    if needs and boxed and scene is not None:
+        from .identify import identify_targets
 
-            print(f"identifying targets of {len(untargeted)} shot(s) in {args.scene} from the keyframes' boxes")
-            found = {s.shot_id: identify_targets(s, scene) for s in untargeted}
-            shots = [found.get(s.shot_id, s) for s in shots]
-        else:
-            ids = ", ".join(s.shot_id for s in untargeted)
-            print(
-                f"skipping {', '.join(needs)} for {ids}: keyframes without targets. Identify them first:\n"
-                f"  studykit identify {args.file} --scene SCENE -o with-targets.json\n"
-                f"or pass --scene so that plan identifies them from the keyframes' boxes",
-                file=sys.stderr,
-            )
+        print(f"identifying the targets of {len(boxed)} shot(s) in {scene_ref} from the keyframes' boxes")
+        found = {s.shot_id: identify_targets(s, scene) for s in boxed}
+        shots = [found.get(s.shot_id, s) for s in shots]
+    still = [s.shot_id for s in shots if any(k.target is None for k in s.keyframes)]
+    if needs and still:
+        how = ("their keyframes have no target boxes either: draw them (studykit.editor) or use the image centres:\n"
+               f"  studykit identify {args.file} --scene SCENE --boxes center -o with-targets.json"
+               if scene is not None else
+               f"identify them first:\n  studykit identify {args.file} --scene SCENE -o with-targets.json\n"
+               "or pass --scene so that plan identifies them from the keyframes' boxes")
+        print(f"skipping {', '.join(needs)} for {', '.join(still)}: keyframes without targets; {how}", file=sys.stderr)
     jobs = [
-        batch.plan_job(s, m, options, scene=args.scene)
+        batch.plan_job(s, m, options, scene=scene_ref)
         for s in shots for m in methods
         if not (_needs_targets(m) and any(k.target is None for k in s.keyframes))
     ]
@@ -205,6 +210,17 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     failed = sum(not r.ok for r in result)
     print(f"{len(result) - failed} of {len(result)} plans written to {out}")
     return 1 if failed or len(jobs) < len(shots) * len(methods) else 0
+
+
+def _session_scene(shots) -> str | None:
+    """The example scene every shot of the file names, if there is one (else None)."""
+    from . import scene as scene_mod
+
+    named = {s.scene for s in shots}
+    if len(named) == 1 and (name := named.pop()) in scene_mod.available_examples():
+        print(f"planning in the file's scene {name!r} (pass --scene to choose another)")
+        return name
+    return None
 
 
 def _shots_table(shots):

@@ -14,7 +14,7 @@ import pytest
 from studykit import cli
 
 ROOT = Path(__file__).resolve().parents[2]
-SESSION = ROOT / "data" / "sessions-example" / "P01.json"
+SESSION = ROOT / "data" / "sessions-example" / "P01.json"  # targets given, scene oldtown
 
 
 def _run(*args: str, cwd: Path | None = None, env: dict | None = None) -> subprocess.CompletedProcess:
@@ -84,23 +84,30 @@ def test_unknown_scene_lists_the_known_ones(tmp_path, capsys):
 
 
 def test_plan_without_targets_plans_what_it_can_and_says_how_to_identify(tmp_path, capsys):
-    code = cli.main(["plan", str(SESSION), "--method", "all", "--stages", "20", "--out", str(tmp_path / "plans"), "--quiet"])
+    """P02 has neither targets nor boxes; in a scene nobody names, ANG and LOOK-AT are still
+    planned and the message says how to get targets for the others."""
+    session = json.loads((ROOT / "data" / "sessions-example" / "P02.json").read_text())
+    session["scene"] = "an-unknown-place"
+    for shot in session["shots"]:
+        shot["scene"] = "an-unknown-place"
+    src = tmp_path / "P02.json"
+    src.write_text(json.dumps(session))
+    code = cli.main(["plan", str(src), "--method", "all", "--stages", "20", "--out", str(tmp_path / "plans"), "--quiet"])
     captured = capsys.readouterr()
     assert code == 1  # some methods were skipped
-    assert "studykit identify" in captured.err and "--scene" in captured.err
+    assert "skipping ours, ours-cf" in captured.err and "studykit identify" in captured.err and "--scene" in captured.err
     written = sorted(p.relative_to(tmp_path / "plans").as_posix() for p in (tmp_path / "plans").glob("*/*.csv"))
-    shots = [s["shot_id"] for s in json.loads(SESSION.read_text())["shots"]]
-    assert written == sorted(f"{s}/{m}.csv" for s in shots for m in ("ang", "lookat"))
+    assert written == sorted(f"{s['shot_id']}/{m}.csv" for s in session["shots"] for m in ("ang", "lookat"))
     mode = (tmp_path / "plans" / written[0]).stat().st_mode & 0o777
     assert mode == 0o666 & ~_umask()
 
 
 @pytest.mark.slow
-def test_plan_with_a_scene_identifies_targets_and_plans_every_method(tmp_path):
-    out = _run("plan", str(SESSION), "--method", "all", "--scene", "riverside", "--stages", "30",
-               "--out", str(tmp_path / "plans"), "--quiet")
+def test_plan_identifies_targets_from_boxes_in_the_sessions_scene(tmp_path):
+    session = ROOT / "data" / "example-study" / "SIM-P01_oldtown.session.json"
+    out = _run("plan", str(session), "--method", "all", "--stages", "30", "--out", str(tmp_path / "plans"), "--quiet")
     assert out.returncode == 0, out.stderr
-    assert "identifying targets" in out.stdout
+    assert "planning in the file's scene 'oldtown'" in out.stdout and "identifying the targets" in out.stdout
     assert len(list((tmp_path / "plans").glob("*/*.csv"))) == 2 * 4
 
 
