@@ -2,7 +2,9 @@
 
 - :func:`render_frame` / :class:`Camera` — one frame (sun with shadow rays, sky gradient,
   haze, facades with window rows), optionally with the object-id buffer;
-- :func:`render_video` — a trajectory as an H.264 MP4, streamed frame by frame;
+- :func:`render_video` — a trajectory as an H.264 MP4, frames rendered in worker processes
+  (``workers=``, default the machine's cores) and streamed in order; ``antialias="adaptive"``
+  supersamples edges only; :func:`close_workers` stops the kept worker pool;
 - :func:`side_by_side` — two clips next to each other (the survey's comparison);
 - overlays: :func:`thirds_grid`, :func:`target_box`, :func:`intended_cross`,
   :func:`method_label`; :func:`projected_target_box`;
@@ -11,8 +13,18 @@
 
 from __future__ import annotations
 
-from ._camera import Camera, FrameInfo, render_camera, render_frame, render_ids
-from ._figures import frame_strip, render_keyframes, render_top_down, save_figure, top_down_map
+from ._camera import ADAPTIVE_OFFSETS, Camera, FrameInfo, render_camera, render_frame, render_ids
+from ._figures import (
+    METHOD_COLOURS,
+    METHOD_MARKERS,
+    frame_strip,
+    method_colour,
+    render_keyframes,
+    render_top_down,
+    save_figure,
+    top_down_map,
+)
+from ._parallel import close_workers, default_workers
 from ._paths import linear_trajectory
 from ._overlays import (
     current_keyframe,
@@ -27,6 +39,9 @@ from ._shade import Look
 from ._video import iter_frames, read_video_frames, render_video, save_png, side_by_side
 
 __all__ = [
+    "METHOD_COLOURS",
+    "METHOD_MARKERS",
+    "method_colour",
     "Camera",
     "FrameInfo",
     "Look",
@@ -34,6 +49,9 @@ __all__ = [
     "render_camera",
     "render_ids",
     "render_video",
+    "close_workers",
+    "default_workers",
+    "ADAPTIVE_OFFSETS",
     "iter_frames",
     "read_video_frames",
     "side_by_side",

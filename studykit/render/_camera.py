@@ -14,9 +14,10 @@ import numpy as np
 from .. import geometry
 from ..errors import RenderError
 from ..scene import Scene
-from ._shade import Look, _scratch, shade_ray_buffer
+from . import _kernels
+from ._shade import Look, _scratch, trace
 
-__all__ = ["Camera", "FrameInfo", "render_frame", "render_ids", "render_camera"]
+__all__ = ["Camera", "FrameInfo", "render_frame", "render_ids", "render_camera", "ADAPTIVE_OFFSETS"]
 
 Overlay = Callable[[np.ndarray, "FrameInfo"], None]
 
@@ -139,34 +140,77 @@ class FrameInfo:
     extras: dict = dataclasses.field(default_factory=dict)
 
 
+#: ``antialias="adaptive"``: sub-pixel offsets (x right, y down, pixels) of the rotated-grid
+#: pattern cast on edge pixels; with the centre sample each edge pixel averages 5 rays
+ADAPTIVE_OFFSETS = np.array([[-0.375, -0.125], [0.125, -0.375], [0.375, 0.125], [-0.125, 0.375]], np.float32)
+
+
+def _antialias_mode(antialias) -> int:
+    """0 for adaptive, else the rays per pixel side."""
+    if isinstance(antialias, str):
+        if antialias == "adaptive":
+            return 0
+        raise RenderError(f"antialias must be an integer 1..4 (rays per pixel side) or 'adaptive', got {antialias!r}")
+    try:
+        k = int(antialias)
+    except (TypeError, ValueError):
+        k = -1
+    if k != antialias or k < 1 or k > 4:
+        raise RenderError(f"antialias must be an integer 1..4 (rays per pixel side) or 'adaptive', got {antialias!r}")
+    return k
+
+
 def render_camera(
     scene: Scene,
     camera: Camera,
     *,
     shadows: bool = True,
-    antialias: int = 1,
+    antialias: int | str = 1,
     look: Look | None = None,
     haze: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Image (h, w, 3) uint8 and object-id buffer (h, w) int32 (-1 sky) of one camera.
 
-    With ``antialias`` = k > 1 the frame is cast at k x k rays per pixel and averaged (the
-    id buffer keeps the ray nearest each pixel centre's upper-left sample).
+    ``antialias``: 1 casts one ray per pixel; k = 2..4 casts k x k rays per pixel and
+    averages them in linear light (the id buffer keeps the ray nearest the pixel centre's
+    upper left); ``"adaptive"`` casts one ray per pixel, finds the pixels on an edge (object,
+    surface orientation, shadow or depth changes to a neighbour, :func:`_kernels.find_edges`)
+    and casts 4 more rays there on a rotated grid (:data:`ADAPTIVE_OFFSETS`) — about the
+    quality of 2 x 2 on edges for a fraction of the rays; ids stay those of the centres.
     """
-    k = int(antialias)
-    if k < 1 or k > 4:
-        raise RenderError(f"antialias must be an integer 1..4 (rays per pixel side), got {antialias!r}")
+    k = _antialias_mode(antialias)
     look = look or Look()
     w, h = camera.width, camera.height
-    rays, dirs = camera._scratch_rays(k)
-    pixel_angle = camera.fov_y / (h * k)
-    rgb, ids = shade_ray_buffer(scene, rays, look, shadows, pixel_angle, haze, origin=camera.position,
-                                directions=dirs)
     if k == 1:
-        return rgb.reshape(h, w, 3), ids.reshape(h, w)
-    img = rgb.reshape(h, k, w, k, 3).mean(axis=(1, 3), dtype=np.float32)
-    idb = ids.reshape(h, k, w, k)[:, k // 2, :, k // 2]
-    return (img + np.float32(0.5)).astype(np.uint8), idb
+        rays, _ = camera._scratch_rays(1)
+        tr = trace(scene, rays, look, shadows, camera.fov_y / h, haze)
+        return tr.rgb.reshape(h, w, 3), tr.ids.reshape(h, w)
+    if k > 1:
+        rays, _ = camera._scratch_rays(k)
+        tr = trace(scene, rays, look, shadows, camera.fov_y / (h * k), haze, linear=True)
+        lin = tr.linear.reshape(h, k, w, k, 3).mean(axis=(1, 3), dtype=np.float32).reshape(-1, 3)
+        out = np.empty((h * w, 3), np.uint8)
+        _kernels.encode(np.ascontiguousarray(lin), out)
+        return out.reshape(h, w, 3), tr.ids.reshape(h, k, w, k)[:, k // 2, :, k // 2]
+    rays, _ = camera._scratch_rays(1)
+    pixel_angle = camera.fov_y / h
+    tr = trace(scene, rays, look, shadows, pixel_angle, haze, linear=True)
+    pixels = np.empty(h * w, np.int64)
+    m = _kernels.find_edges(h, w, tr.ids, tr.t, tr.normals, tr.lit, pixels)
+    if m:
+        pixels = pixels[:m]
+        sub = np.empty((m * len(ADAPTIVE_OFFSETS), 6), np.float32)
+        f = geometry.forward(camera.yaw, camera.pitch)
+        up = geometry.up(camera.yaw, camera.pitch)
+        right = geometry.right(camera.yaw, camera.pitch)
+        ty = math.tan(camera.fov_y / 2.0)
+        _kernels.subsample_rays(pixels, w, h, ADAPTIVE_OFFSETS, camera.position, f, up, right, camera.aspect * ty,
+                                ty, sub)
+        extra = trace(scene, sub, look, shadows, pixel_angle, haze, linear=True, scratch="_aa")
+        _kernels.resolve_samples(tr.linear, pixels, extra.linear)
+    out = np.empty((h * w, 3), np.uint8)
+    _kernels.encode(tr.linear, out)
+    return out.reshape(h, w, 3), tr.ids.reshape(h, w)
 
 
 def render_frame(
@@ -178,7 +222,7 @@ def render_frame(
     resolution: tuple[int, int] = (1280, 720),
     *,
     shadows: bool = True,
-    antialias: int = 1,
+    antialias: int | str = 1,
     overlays: Sequence[Overlay] = (),
     look: Look | None = None,
     return_ids: bool = False,

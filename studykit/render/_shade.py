@@ -1,11 +1,11 @@
-"""Shading of ray hits: sun with shadow rays, sky gradient, haze, facades, water.
+"""Shading of ray hits: sun with shadow rays, sky gradient, haze, facades, water, textures.
 
-All work is vectorised in float32 on flat per-ray arrays kept as separate contiguous
-channels (structure of arrays) — gathers in NumPy, the per-pixel arithmetic chains fused by
-numexpr (one multi-threaded pass instead of a temporary per operator); the rays of a frame go
-to open3d in one ``cast_rays`` call and its shadow rays in one ``test_occlusions`` call.
-Colours are display-referred albedos in [0, 1]; lighting happens on their squares (gamma 2,
-close to sRGB and far cheaper than a power) and the result is square-rooted.
+A frame is three steps: the primary rays go to open3d in one ``cast_rays`` call; one compiled
+pass gathers a shadow ray for every hit whose surface faces the sun (only those: a surface
+turned away is dark anyway) and they go to open3d in one ``test_occlusions`` call; one
+compiled, multi-threaded pass shades every pixel (texture or colour, facade pattern, sun,
+sky light, water, metal, haze) and writes its 8-bit sRGB code (:mod:`._kernels`). Colours
+are linear light inside, sRGB-encoded albedos and images outside.
 """
 
 from __future__ import annotations
@@ -15,13 +15,14 @@ import math
 import threading
 import weakref
 
-import numexpr as ne
 import numpy as np
 
 from .. import geometry
 from ..scene import MATERIALS, Scene
+from . import _kernels as K
+from ._atlas import Atlas
 
-__all__ = ["Look", "shade_rays", "shade_ray_buffer", "sky_color"]
+__all__ = ["Look", "Trace", "trace", "shade_rays", "shade_ray_buffer", "sky_color"]
 
 _MAT = {name: i for i, name in enumerate(MATERIALS)}
 
@@ -61,21 +62,19 @@ class Look:
 
 
 class _Tables:
-    """Per-scene lookup tables the shader needs (cached per Scene)."""
+    """Per-scene lookup tables the shader needs (cached per Scene); the last row of every
+    per-triangle table is the "no hit" entry, indexed by open3d's invalid id read as -1."""
 
     def __init__(self, scene: Scene) -> None:
         n_obj = max(o.id for o in scene.objects) + 1
         mat = np.zeros(n_obj, np.uint8)
         for o in scene.objects:
             mat[o.id] = _MAT[o.material]
-        # one extra row: index F is "no hit" (sky)
-        color = np.concatenate([scene.triangle_color.astype(np.float32) ** 2, np.zeros((1, 3), np.float32)])
-        # one contiguous table per channel: the shader keeps channels apart (contiguous
-        # arrays are several times faster to write than interleaved columns); the last rows
-        # are the "no hit" entries, indexed by -1
-        self.channels = tuple(np.ascontiguousarray(color[:, c]) for c in range(3))
+        self.color = np.ascontiguousarray(
+            np.concatenate([K.srgb_to_linear(scene.triangle_color), np.zeros((1, 3), np.float32)]))
         self.material = np.concatenate([mat[scene.triangle_object], [_MAT["plain"]]]).astype(np.uint8)
         self.object = np.concatenate([scene.triangle_object, [-1]]).astype(np.int32)
+        self.atlas = Atlas(scene)
         self.n_triangles = scene.n_triangles
         self.ground_y = float(scene.bounds[0][1])
         self.height_m = float(scene.bounds[1][1] - scene.bounds[0][1])
@@ -92,37 +91,139 @@ def _tables(scene: Scene) -> _Tables:
     return t
 
 
-def _dot3(v: np.ndarray, w) -> np.ndarray:
-    """Row-wise dot product of (N, 3) with a fixed (3,) vector (a BLAS matrix-vector product)."""
-    return np.ascontiguousarray(v) @ np.asarray(w, np.float32)
+def _params(look: Look, pixel_angle: float, haze: bool, tab: _Tables) -> np.ndarray:
+    """The float32 constant vector of the shading kernel (indices :class:`_kernels.P`)."""
+    p = np.zeros(K.P.N, np.float32)
+    lin = K.srgb_to_linear
+    sun = look.sun_direction
+    sun_raw = lin(look.sun_color)
+    zen, hor = lin(look.sky_zenith), lin(look.sky_horizon)
+    p[K.P.SUN:K.P.SUN + 3] = sun
+    p[K.P.SUN_COL:K.P.SUN_COL + 3] = sun_raw * look.sun_intensity
+    p[K.P.AMB_COL:K.P.AMB_COL + 3] = (zen * 0.35 + hor * 0.65) * (1.6 * look.ambient)
+    p[K.P.HAZE_COL:K.P.HAZE_COL + 3] = hor
+    p[K.P.ZENITH:K.P.ZENITH + 3] = zen
+    p[K.P.BELOW:K.P.BELOW + 3] = lin(look.below_horizon)
+    p[K.P.WINDOW:K.P.WINDOW + 3] = lin(look.window_color)
+    p[K.P.GROUND:K.P.GROUND + 3] = lin(look.ground_color)
+    p[K.P.SUN_RAW:K.P.SUN_RAW + 3] = sun_raw
+    p[K.P.HAZE_K] = -1.0 / look.haze_m if (haze and look.haze_m > 0) else 0.0
+    p[K.P.INV_FLOOR] = 1.0 / look.floor_m
+    p[K.P.INV_WINDOW] = 1.0 / look.window_m
+    p[K.P.PIXEL_ANGLE] = max(pixel_angle, 1e-6)
+    p[K.P.GROUND_Y] = tab.ground_y
+    p[K.P.VIRTUAL_GROUND] = 1.0 if look.virtual_ground else 0.0
+    p[K.P.SUN_UP] = max(float(sun[1]), 0.0)
+    return p
 
 
-def sky_color(directions: np.ndarray, look: Look, sun: np.ndarray) -> np.ndarray:
-    """Linear (squared) sky colour (N, 3) float32 for unit view directions (N, 3)."""
-    directions = np.asarray(directions, np.float32)
-    zen = np.asarray(look.sky_zenith, np.float32) ** 2
-    hor = np.asarray(look.sky_horizon, np.float32) ** 2
-    below = np.asarray(look.below_horizon, np.float32) ** 2
-    dx, dy, dz = directions[:, 0], directions[:, 1], directions[:, 2]
-    zero, one, six = np.float32(0.0), np.float32(1.0), np.float32(6.0)
-    col = np.empty((len(directions), 3), np.float32)
-    # zenith gradient above the horizon, a quick fade to the ground colour below it: one
-    # weight for all three channels
-    down = dy < zero
-    u = ne.evaluate("where(down, minimum(-dy * six, one), sqrt(maximum(dy, zero)))")
-    for c in range(3):
-        h, zh, bh = np.float32(hor[c]), np.float32(zen[c] - hor[c]), np.float32(below[c] - hor[c])
-        ne.evaluate("h + where(down, bh, zh) * u", out=col[:, c])
-    sx, sy, sz = (np.float32(v) for v in np.asarray(sun, np.float32))
-    cos_sun = ne.evaluate("dx * sx + dy * sy + dz * sz")
-    near = np.flatnonzero(cos_sun > np.float32(0.85))
-    if len(near):
-        c = cos_sun[near]
-        c8 = (c * c) ** 4
-        c24 = c8 * c8 * c8
-        c600 = (c24**25).astype(np.float32)
-        col[near] += (0.35 * c24 + 0.6 * c600)[:, None] * (np.asarray(look.sun_color, np.float32) ** 2)
-    return col
+# Scratch buffers reused between the frames of one thread: a fresh 20 MB array per frame costs
+# its page faults (zeroing) every frame. Larger ray counts (heavy antialiasing) are not kept.
+_SCRATCH_MAX_RAYS = 1 << 21  # a 1080p frame
+
+
+class _Scratch(threading.local):
+    def __init__(self) -> None:
+        self.arrays: dict[str, np.ndarray] = {}
+        self.tags: dict[str, object] = {}
+
+
+_SCRATCH = _Scratch()
+
+
+def _scratch(name: str, shape: tuple[int, ...], tag=None, dtype=np.float32) -> tuple[np.ndarray, bool]:
+    """A per-thread buffer of ``shape`` with undefined contents, reused while the shape, dtype
+    and ``tag`` (what the caller last filled it with) stay the same; returns ``(array,
+    fresh)`` where ``fresh`` says the contents must be filled again."""
+    arr = _SCRATCH.arrays.get(name)
+    if arr is not None and arr.shape == shape and arr.dtype == dtype:
+        fresh = _SCRATCH.tags.get(name) != tag
+    else:
+        arr, fresh = np.empty(shape, dtype), True
+        if shape[0] <= _SCRATCH_MAX_RAYS:
+            _SCRATCH.arrays[name] = arr
+        else:
+            _SCRATCH.arrays.pop(name, None)
+    _SCRATCH.tags[name] = tag
+    return arr, fresh
+
+
+_NO_U8 = np.zeros((0, 3), np.uint8)
+_NO_LIN = np.zeros((0, 3), np.float32)
+
+
+@dataclasses.dataclass(eq=False)
+class Trace:
+    """What one batch of N rays saw: ``rgb`` (N, 3) uint8 sRGB, or ``linear`` (N, 3)
+    float32 linear light (one of them, the other empty); ``ids`` (N,) int32 object ids (-1
+    sky); ``t`` (N,) float32 hit distances (inf on a miss); ``normals`` (N, 3) float32 as
+    open3d gives them; ``lit`` (N,) uint8, 1 where the sun reaches the hit point."""
+
+    rgb: np.ndarray
+    linear: np.ndarray
+    ids: np.ndarray
+    t: np.ndarray
+    normals: np.ndarray
+    lit: np.ndarray
+
+
+def trace(scene: Scene, rays: np.ndarray, look: Look, shadows: bool = True, pixel_angle: float = 0.0,
+          haze: bool = True, linear: bool = False, scratch: str = "") -> Trace:
+    """Cast and shade a ready (N, 6) float32 ray buffer ``[origin, unit direction]``.
+
+    ``pixel_angle`` rad is the angle one pixel subtends (to fade patterns finer than a pixel
+    and to pick texture mip levels); ``linear`` returns linear float colours instead of
+    sRGB bytes (for supersampling); ``scratch`` names this call's reusable shadow buffers
+    (calls whose results must live side by side use different names).
+    """
+    tab = _tables(scene)
+    ans = scene.cast_raw(rays)
+    t = ans["t_hit"]
+    # open3d's invalid id 2**32 - 1 reads as -1 in int32, which indexes the tables' last row
+    prim = ans["primitive_ids"].view(np.int32)
+    normals = ans["primitive_normals"]
+    uvs = ans["primitive_uvs"]
+    n = len(t)
+    sun = look.sun_direction.astype(np.float32)
+    lit = np.empty(n, np.uint8)
+    if shadows:
+        buf, _ = _scratch("shadow_rays" + scratch, (n, 6))
+        index, _ = _scratch("shadow_index" + scratch, (n,), dtype=np.int64)
+        k = K.shadow_rays(rays, t, prim, normals, sun, buf, index, lit)
+        if k:
+            # tnear keeps a shadow ray from hitting its own surface; tfar ends it where it
+            # rises above the scene's top (fewer BVH nodes to visit)
+            tfar = tab.height_m / float(sun[1]) + 1.0 if sun[1] > 1e-3 else math.inf
+            blocked = scene.occluded_raw(buf[:k], tnear=look.shadow_bias_m, tfar=tfar)
+            K.apply_occlusion(lit, index[:k], blocked)
+    else:
+        lit.fill(1)
+    p = _params(look, pixel_angle, haze, tab)
+    a = tab.atlas
+    if linear:
+        out_u8, out_lin = _NO_U8, np.empty((n, 3), np.float32)
+    else:
+        out_u8, out_lin = np.empty((n, 3), np.uint8), _NO_LIN
+    K.shade(rays, t, prim, normals, uvs, lit, p, tab.color, tab.material, a.triangle_texture, a.triangle_uv,
+            a.density, a.factors, a.texels, a.levels, a.n_levels, out_u8, out_lin)
+    ids = np.take(tab.object, prim)
+    return Trace(out_u8, out_lin, ids, t, normals, lit)
+
+
+def shade_ray_buffer(
+    scene: Scene,
+    rays: np.ndarray,
+    look: Look,
+    shadows: bool = True,
+    pixel_angle: float = 0.0,
+    haze: bool = True,
+    origin=None,
+    directions=None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`trace` as ``(rgb (N, 3) uint8, object_id (N,) int32)``; ``origin`` and
+    ``directions`` are accepted for callers of the earlier NumPy shader and not needed."""
+    tr = trace(scene, np.ascontiguousarray(rays, np.float32), look, shadows, pixel_angle, haze)
+    return tr.rgb, tr.ids
 
 
 def shade_rays(
@@ -144,269 +245,28 @@ def shade_rays(
     rays = np.empty((len(directions), 6), np.float32)
     rays[:, :3] = origins
     rays[:, 3:] = directions
-    origin = origins if np.ndim(origins) == 1 else None
-    dirs = tuple(np.ascontiguousarray(directions[:, c]) for c in range(3))
-    return shade_ray_buffer(scene, rays, look, shadows, pixel_angle, haze, origin=origin, directions=dirs)
+    return shade_ray_buffer(scene, rays, look, shadows, pixel_angle, haze)
 
 
-class _Frame:
-    """The per-ray arrays of one frame, as contiguous columns."""
-
-    def __init__(self, t, d, o, n, facing, p, color, mat):
-        self.t, self.d, self.o, self.n, self.facing, self.p, self.color, self.mat = t, d, o, n, facing, p, color, mat
-
-    def rows(self, cols, sel) -> np.ndarray:
-        """(M, 3) gathered from three columns (arrays or scalars) at ``sel``."""
-        return np.stack([np.take(c, sel) if np.ndim(c) else np.full(len(sel), c, np.float32) for c in cols], axis=1)
-
-    def normals(self, sel) -> np.ndarray:
-        """(M, 3) unit normals facing the viewer."""
-        return np.take(self.n, sel, axis=0) * np.take(self.facing, sel)[:, None]
-
-    def get_color(self, sel) -> np.ndarray:
-        return self.rows(self.color, sel)
-
-    def set_color(self, sel, rgb) -> None:
-        for c in range(3):
-            self.color[c][sel] = rgb[:, c]
+def sky_color(directions: np.ndarray, look: Look) -> np.ndarray:
+    """sRGB uint8 sky colours (N, 3) of unit view directions (N, 3) (no virtual ground)."""
+    d = np.asarray(directions, np.float32).reshape(-1, 3)
+    rays = np.zeros((len(d), 6), np.float32)
+    rays[:, 3:] = d
+    p = _params(dataclasses.replace(look, virtual_ground=False), 0.0, False, _SKY_TABLES)
+    out = np.empty((len(d), 3), np.uint8)
+    n = len(d)
+    K.shade(rays, np.full(n, np.inf, np.float32), np.full(n, -1, np.int32), np.zeros((n, 3), np.float32),
+            np.zeros((n, 2), np.float32), np.ones(n, np.uint8), p, _SKY_COLOR, np.zeros(1, np.uint8),
+            np.full(1, -1, np.int32), np.zeros((1, 3, 2), np.float32), np.zeros(1, np.float32),
+            np.ones((1, 3), np.float32), np.zeros(3, np.uint8), np.zeros((1, 16, 3), np.int64),
+            np.ones(1, np.int64), out, _NO_LIN)
+    return out
 
 
-# Scratch buffers reused between the frames of one thread: a fresh 20 MB array per frame costs
-# its page faults (zeroing) every frame. Larger ray counts (heavy antialiasing) are not kept.
-_SCRATCH_MAX_RAYS = 1 << 21  # a 1080p frame
+class _NoScene:
+    ground_y = 0.0
 
 
-class _Scratch(threading.local):
-    def __init__(self) -> None:
-        self.arrays: dict[str, np.ndarray] = {}
-        self.tags: dict[str, object] = {}
-
-
-_SCRATCH = _Scratch()
-
-
-def _scratch(name: str, shape: tuple[int, ...], tag=None) -> tuple[np.ndarray, bool]:
-    """A float32 per-thread buffer of ``shape`` with undefined contents, reused while the
-    shape and ``tag`` (what the caller last filled it with) stay the same; returns
-    ``(array, fresh)`` where ``fresh`` says the contents must be filled again."""
-    arr = _SCRATCH.arrays.get(name)
-    if arr is not None and arr.shape == shape:
-        fresh = _SCRATCH.tags.get(name) != tag
-    else:
-        arr, fresh = np.empty(shape, np.float32), True
-        if shape[0] <= _SCRATCH_MAX_RAYS:
-            _SCRATCH.arrays[name] = arr
-        else:
-            _SCRATCH.arrays.pop(name, None)
-    _SCRATCH.tags[name] = tag
-    return arr, fresh
-
-
-def shade_ray_buffer(
-    scene: Scene,
-    rays: np.ndarray,
-    look: Look,
-    shadows: bool = True,
-    pixel_angle: float = 0.0,
-    haze: bool = True,
-    origin=None,
-    directions=None,
-) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`shade_rays` on a ready (N, 6) float32 ray buffer ``[origin, unit direction]``.
-
-    ``origin`` (3,) says that every ray starts there (a pinhole camera); ``directions`` may
-    pass the buffer's direction columns as three contiguous arrays. Both save copies.
-    """
-    tab = _tables(scene)
-    ans = scene.cast_raw(rays)
-    t = ans["t_hit"]
-    # open3d's invalid id 2**32 - 1 reads as -1 in int32, which indexes the tables' last
-    # row, the "sky" entry: no copy, no branch. np.take beats fancy indexing for gathers.
-    tri = ans["primitive_ids"].view(np.int32)
-    ids = np.take(tab.object, tri)
-    sun = look.sun_direction.astype(np.float32)
-    miss = np.flatnonzero(tri < 0)
-    t[miss] = 0.0
-    dx, dy, dz = directions if directions is not None else (np.ascontiguousarray(rays[:, 3 + c]) for c in range(3))
-    if origin is not None:
-        ox, oy, oz = (np.float32(v) for v in np.asarray(origin, np.float32))
-    else:
-        ox, oy, oz = (np.ascontiguousarray(rays[:, c]) for c in range(3))
-    n = ans["primitive_normals"]
-    nx, ny, nz = n[:, 0], n[:, 1], n[:, 2]
-    one, minus, zero = np.float32(1.0), np.float32(-1.0), np.float32(0.0)
-    # +1 where the stored normal faces the viewer, -1 where it must be flipped ("sign" is a
-    # numexpr function name, hence "facing")
-    facing = ne.evaluate("where(nx * dx + ny * dy + nz * dz > zero, minus, one)")
-    px, py, pz = ne.evaluate("ox + dx * t"), ne.evaluate("oy + dy * t"), ne.evaluate("oz + dz * t")
-    color = [np.take(ch, tri) for ch in tab.channels]
-    mat = np.take(tab.material, tri)
-    fr = _Frame(t, (dx, dy, dz), (ox, oy, oz), n, facing, (px, py, pz), color, mat)
-
-    _facades(fr, pixel_angle, look)
-    _texture_ground(fr)
-
-    lx, ly, lz = (np.float32(c) for c in sun)
-    direct = ne.evaluate("maximum((nx * lx + ny * ly + nz * lz) * facing, zero)")
-    direct[miss] = 0.0  # open3d gives misses zero normals already; this does not rely on it
-    if shadows:
-        _shadow(scene, direct, (px, py, pz), sun, look.shadow_bias_m, tab.height_m)
-    sun_col = np.asarray(look.sun_color, np.float32) ** 2 * np.float32(look.sun_intensity)
-    amb_col = (np.asarray(look.sky_zenith, np.float32) ** 2 * 0.35
-               + np.asarray(look.sky_horizon, np.float32) ** 2 * 0.65) * np.float32(1.6 * look.ambient)
-    # hemispherical sky light: full from straight above, 10 % from below
-    k1, k0 = np.float32(0.45), np.float32(0.55)
-    amb = ne.evaluate("ny * facing * k1 + k0")
-    hz = np.asarray(look.sky_horizon, np.float32) ** 2
-    k = np.float32(-1.0 / look.haze_m) if (haze and look.haze_m > 0) else zero
-    f = ne.evaluate("exp(t * k)")
-    scale, half = np.float32(255.0), np.float32(0.5)
-    scale2 = scale * scale
-
-    # every pixel lit, hazed and turned into 8 bits in one fused pass per channel, written
-    # straight into the interleaved image; the few special ones (water, metal, sky) are
-    # redone below from their linear colours
-    out = np.empty((len(t), 3), np.uint8)
-    for c in range(3):
-        # sqrt(min(v, 1)) * 255 as sqrt(min(v * 255**2, 255**2)): the scale rides on the constants
-        a_c = color[c]
-        s_c, g_c, h_c = (np.float32(v[c]) * scale2 for v in (sun_col, amb_col, hz))
-        ne.evaluate("sqrt(minimum((a_c * (direct * s_c + amb * g_c) - h_c) * f + h_c, scale2)) + half",
-                    out=out[:, c], casting="unsafe")
-
-    def lit(sel: np.ndarray) -> np.ndarray:
-        light = np.take(direct, sel)[:, None] * sun_col + np.take(amb, sel)[:, None] * amb_col
-        return fr.get_color(sel) * light
-
-    def put(sel: np.ndarray, linear: np.ndarray, hazed: bool = True) -> None:
-        v = hz + (linear - hz) * np.take(f, sel)[:, None] if hazed else linear
-        out[sel] = ne.evaluate("sqrt(minimum(maximum(v, zero), one)) * scale + half",
-                               local_dict=dict(v=v, zero=zero, one=one, scale=scale, half=half))
-
-    water = np.flatnonzero(mat == _MAT["water"])
-    if len(water):
-        put(water, _water(lit(water), fr.rows(fr.d, water), fr.normals(water), look, sun))
-    metal = np.flatnonzero(mat == _MAT["metal"])
-    if len(metal):
-        d_m, n_m = fr.rows(fr.d, metal), fr.normals(metal)
-        r = d_m - 2.0 * _dot3_rows(d_m, n_m)[:, None] * n_m
-        spec = np.clip(_dot3(r, sun), 0.0, 1.0) ** 40 * (direct[metal] > 0)
-        put(metal, lit(metal) + 0.5 * spec[:, None] * sun_col)
-    if len(miss):
-        dm = fr.rows(fr.d, miss)
-        sky = sky_color(dm, look, sun)
-        if look.virtual_ground:
-            _virtual_ground(sky, dm, fr.rows(fr.o, miss), tab.ground_y, look, sun_col, amb_col, haze)
-        put(miss, sky, hazed=False)  # t = 0 for misses: no haze on top (the plane hazes itself)
-    return out, ids
-
-
-def _shadow(scene: Scene, direct: np.ndarray, points, sun: np.ndarray, bias_m: float, height_m: float) -> None:
-    """Zero ``direct`` (N,) where the sun is hidden from the surface ``points`` (3 arrays
-    (N,)); only the rays with direct light (> 0) are tested, in one open3d call.
-    ``height_m`` is the scene's vertical extent: beyond it a sun ray has left the scene."""
-    li = np.flatnonzero(direct)
-    if len(li) == 0:
-        return
-    # the lit points are gathered straight into the origin columns of a reused ray buffer
-    # whose direction columns already hold the sun (refilled only when the sun moves)
-    buf, fresh = _scratch("shadow_rays", (len(direct), 6), tag=tuple(sun.tolist()))
-    if fresh:
-        buf[:, 3:] = sun
-    srays = buf[: len(li)]
-    for c, col in enumerate(points):
-        np.take(col, li, out=srays[:, c], mode="clip")  # "clip": no buffered copy (li is in range)
-    # tnear keeps a shadow ray from hitting its own surface (no origin offset needed)
-    # tfar ends each ray where it rises above the scene's top (fewer BVH nodes to visit)
-    tfar = height_m / float(sun[1]) + 1.0 if sun[1] > 1e-3 else math.inf
-    blocked = scene.occluded_raw(srays, tnear=bias_m, tfar=tfar)
-    direct[li[blocked]] = 0.0
-
-
-def _dot3_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.einsum("ij,ij->i", a, b)
-
-
-def _virtual_ground(sky, d, o, ground_y: float, look: Look, sun_col, amb_col, haze: bool) -> None:
-    """Shade the missed rays (directions ``d``, origins ``o`` (M, 3)) that meet the plane
-    y = ``ground_y``, in place in their sky colours ``sky`` (M, 3)."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        tg = (np.float32(ground_y) - o[:, 1]) / d[:, 1]
-    down = np.flatnonzero((d[:, 1] < 0) & (tg > 0))
-    if len(down) == 0:
-        return
-    tg = tg[down]
-    g = np.asarray(look.ground_color, np.float32) ** 2
-    sun_up = max(float(look.sun_direction[1]), 0.0)
-    lit = g * (sun_up * sun_col + amb_col)
-    if haze and look.haze_m > 0:
-        f = np.exp(tg * np.float32(-1.0 / look.haze_m))[:, None]
-        hz = np.asarray(look.sky_horizon, np.float32) ** 2
-        # the final pass hazes by t = 0 (nothing) for misses, so the plane's haze goes here
-        sky[down] = hz + (lit - hz) * f
-    else:
-        sky[down] = lit
-
-
-def _facades(fr: _Frame, pixel_angle: float, look: Look) -> None:
-    """Window rows on the vertical faces of ``facade`` surfaces (in place in ``fr.color``).
-
-    The pattern is symmetric, so the normal's orientation does not matter here. Every
-    constant is float32: a Python float would turn numexpr's whole pass into float64.
-    """
-    sel = np.flatnonzero((fr.mat == _MAT["facade"]) & (np.abs(fr.n[:, 1]) < np.float32(0.3)))
-    if len(sel) == 0:
-        return
-    px, py, pz = (np.take(c, sel) for c in fr.p)
-    n_sel = np.take(fr.n, sel, axis=0)  # one gather of whole rows beats two strided ones
-    nx, nz = n_sel[:, 0], n_sel[:, 2]
-    inv_w, inv_f = np.float32(1.0 / look.window_m), np.float32(1.0 / look.floor_m)
-    # position along the wall (horizontal, perpendicular to the normal) and up it, in
-    # window pitches and storeys; windows fill the middle of each cell above 2.2 m
-    fs = ne.evaluate("(px * nz - pz * nx) * inv_w")
-    fs -= np.floor(fs)
-    fy = ne.evaluate("py * inv_f")
-    fy -= np.floor(fy)
-    s0, s1, y0, y1, shop_m = (np.float32(v) for v in (0.2, 0.8, 0.3, 0.8, 2.2))
-    window = ne.evaluate("(fs > s0) & (fs < s1) & (fy > y0) & (fy < y1) & (py > shop_m)")
-    # Blend towards the pattern's mean where a window is smaller than a pixel (no moire):
-    # the footprint of a pixel grows with distance.
-    ft = np.take(fr.t, sel)
-    pa = np.float32(max(pixel_angle, 1e-6))
-    lo, span, zero, one = np.float32(0.35), np.float32(0.9), np.float32(0.0), np.float32(1.0)
-    fade = ne.evaluate("minimum(maximum((ft * pa - lo) / span, zero), one)")
-    shop_dark = np.float32(0.7)  # darker shop fronts
-    shop = ne.evaluate("where(py < shop_m, shop_dark, one)")
-    cov, rest = np.float32(0.6 * 0.5), np.float32(1.0 - 0.6 * 0.5)  # window share of a cell
-    glass = np.asarray(look.window_color, np.float32) ** 2
-    for c in range(3):
-        w_c, g_c = np.take(fr.color[c], sel), np.float32(glass[c])
-        # window: glass -> the mean as it fades; wall: wall -> the mean as it fades
-        fr.color[c][sel] = ne.evaluate(
-            "where(window, g_c + rest * (w_c - g_c) * fade, w_c + cov * (g_c - w_c) * fade) * shop"
-        )
-
-
-def _texture_ground(fr: _Frame) -> None:
-    """Low-frequency variation on grass and foliage so large areas are not flat (in place)."""
-    sel = np.flatnonzero((fr.mat == _MAT["grass"]) | (fr.mat == _MAT["foliage"]))
-    if len(sel) == 0:
-        return
-    x, z = np.take(fr.p[0], sel), np.take(fr.p[2], sel)
-    # periods of 100 m and more only: finer patterns alias into moire at aerial distances;
-    # float32 constants keep the pass in float32
-    a, b, c_, d, e, g, h = (np.float32(v) for v in (1.0, 0.16, 0.045, 0.031, 0.052, 0.7, 0.027))
-    f = ne.evaluate("a + b * sin(x * c_ + sin(z * d)) * sin(z * e + g * sin(x * h))")
-    for c in range(3):
-        fr.color[c][sel] = np.take(fr.color[c], sel) * f
-
-
-def _water(col, d, n, look: Look, sun) -> np.ndarray:
-    """Water: its own colour plus the reflected sky (Schlick Fresnel) and a sun glint."""
-    cos_i = np.clip(-_dot3_rows(d, n), 0.0, 1.0)
-    fresnel = (0.02 + 0.98 * (1.0 - cos_i) ** 5)[:, None]
-    r = d + 2.0 * cos_i[:, None] * n
-    refl = sky_color(r, look, sun)
-    glint = np.clip(_dot3(r, sun), 0.0, 1.0) ** 300
-    sun_col = np.asarray(look.sun_color, np.float32) ** 2
-    return col * (1 - fresnel) + refl * fresnel + 1.5 * glint[:, None] * sun_col
+_SKY_TABLES = _NoScene()
+_SKY_COLOR = np.zeros((1, 3), np.float32)

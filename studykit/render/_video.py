@@ -1,7 +1,8 @@
 """Videos: a trajectory rendered frame by frame into an H.264 MP4, and side-by-side clips.
 
-Frames stream from the renderer straight into the ffmpeg that ``imageio-ffmpeg`` ships
-(``write_frames``), so memory stays flat in the clip's length. Every file is written to a
+Frames are rendered in worker processes (:mod:`._parallel`) and stream in order straight into
+the ffmpeg that ``imageio-ffmpeg`` ships (``write_frames``), so memory stays flat in the
+clip's length. Every file is written to a
 temporary name in the target folder and moved into place when complete.
 """
 
@@ -17,7 +18,8 @@ import numpy as np
 from .._atomic import atomic_path
 from ..errors import RenderError
 from ..scene import Scene
-from ._camera import Camera, FrameInfo, render_camera
+from ._camera import Camera, FrameInfo, _antialias_mode
+from ._parallel import render_poses
 from ._shade import Look
 
 __all__ = ["iter_frames", "render_video", "read_video_frames", "side_by_side", "save_png", "write_video"]
@@ -56,25 +58,34 @@ def iter_frames(
     fov_y: float | None = None,
     overlays: Sequence = (),
     shadows: bool = True,
-    antialias: int = 1,
+    antialias: int | str = 1,
     look: Look | None = None,
     samples=None,
+    workers: int | None = 1,
 ) -> Iterator[np.ndarray]:
-    """Frames (h, w, 3) uint8 of ``trajectory.resample(fps)``, one at a time.
+    """Frames (h, w, 3) uint8 of ``trajectory.resample(fps)``, one at a time, in order.
 
     ``fov_y`` defaults to the trajectory's shot's (else 50°). ``samples`` may be given
     instead of resampling (anything with ``position``, ``camera_yaw``, ``camera_pitch``).
+    ``workers`` > 1 renders frames in that many processes (``None``: the machine's cores,
+    see :func:`studykit.render.render_video`); overlays are drawn here, in frame order.
     """
     s = trajectory.resample(fps) if samples is None else samples
     fov = _fov_of(trajectory, fov_y)
     theta = getattr(s, "theta", None)
     times = getattr(s, "t", None)
-    for i in range(len(s.position)):
-        cam = Camera(s.position[i], float(s.camera_yaw[i]), float(s.camera_pitch[i]), fov, resolution)
-        img, _ = render_camera(scene, cam, shadows=shadows, antialias=antialias, look=look)
+    poses = [(np.asarray(s.position[i], float), float(s.camera_yaw[i]), float(s.camera_pitch[i]))
+             for i in range(len(s.position))]
+    options = dict(fov_y=fov, resolution=tuple(resolution), shadows=shadows, antialias=antialias,
+                   look=look or Look())
+    # bad options fail here, before any worker process starts
+    if poses:
+        Camera(*poses[0], fov, resolution)
+    _antialias_mode(antialias)
+    for i, img in enumerate(render_poses(scene, poses, options, workers)):
         if overlays:
             info = FrameInfo(
-                camera=cam,
+                camera=Camera(*poses[i], fov, resolution),
                 index=i,
                 time=None if times is None else float(times[i]),
                 theta=None if theta is None else float(theta[i]),
@@ -152,16 +163,25 @@ def render_video(
     fov_y: float | None = None,
     overlays: Sequence = (),
     shadows: bool = True,
-    antialias: int = 1,
+    antialias: int | str = 1,
     look: Look | None = None,
     progress: bool = True,
     crf: int = 20,
+    workers: int | None = None,
 ) -> Path:
-    """Render ``trajectory`` resampled at ``fps`` into an H.264 MP4 at ``path``; returns it."""
+    """Render ``trajectory`` resampled at ``fps`` into an H.264 MP4 at ``path``; returns it.
+
+    Frames are rendered by ``workers`` processes (default ``None``: the machine's cores, or
+    this process alone for a clip under about 20 frames of 720p, where starting processes
+    costs more than it saves) and encoded in order; the result does not depend on
+    ``workers``. ``antialias="adaptive"`` supersamples edges only (see
+    :func:`~studykit.render.render_camera`). The clip plays at a constant ``fps``: frame
+    ``i`` shows the trajectory at ``t0 + i / fps`` exactly.
+    """
     samples = trajectory.resample(fps)
     frames = iter_frames(
         scene, trajectory, fps, resolution, fov_y=fov_y, overlays=overlays, shadows=shadows,
-        antialias=antialias, look=look, samples=samples,
+        antialias=antialias, look=look, samples=samples, workers=workers,
     )
     method = getattr(trajectory, "method", "trajectory")
     return write_video(frames, path, fps, total=len(samples.position), progress=progress, crf=crf,

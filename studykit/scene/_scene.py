@@ -16,6 +16,7 @@ import numpy as np
 
 from ..errors import SceneError
 from ..shot import Target
+from ._texture import SceneTextures
 
 __all__ = ["KINDS", "MATERIALS", "TERRAIN_KINDS", "SceneObject", "Hits", "Scene"]
 
@@ -140,7 +141,9 @@ class Scene:
     ``triangles`` (F, 3) int32 vertex indices, ``triangle_object`` (F,) int32 object id of
     each triangle; ``objects`` a tuple of :class:`SceneObject`. Optional ``triangle_color``
     (F, 3) float in [0, 1] overrides the object colour per triangle (imported materials,
-    roofs). ``metadata`` holds provenance (source file, the offset removed on import, ...).
+    roofs). ``textures`` (:class:`SceneTextures`, optional) adds images and per-corner texture
+    coordinates (imported models); the colours stay the untextured fallback. ``metadata``
+    holds provenance (source file, the offset removed on import, ...).
     The ray-casting structure, bounds and per-object vertex sets are derived lazily.
     """
 
@@ -154,6 +157,7 @@ class Scene:
         name: str = "scene",
         triangle_color=None,
         metadata: Mapping[str, Any] | None = None,
+        textures: SceneTextures | None = None,
     ) -> None:
         v = np.array(vertices, dtype=np.float64)
         f = np.array(triangles)
@@ -199,6 +203,13 @@ class Scene:
             self._triangle_color = np.clip(tc, 0.0, 1.0)
         else:
             self._triangle_color = None
+        if textures is not None:
+            if not isinstance(textures, SceneTextures):
+                raise SceneError(f"scene {name!r}: textures must be a SceneTextures, got {type(textures).__name__}")
+            if len(textures.triangle_texture) != len(f):
+                raise SceneError(f"scene {name!r}: textures cover {len(textures.triangle_texture)} triangles, "
+                                 f"the mesh has {len(f)}")
+        self.textures = textures
         for arr in (self.vertices, self.triangles, self.triangle_object):
             arr.setflags(write=False)
         self._raycaster = None
@@ -215,6 +226,7 @@ class Scene:
         return state
 
     def __setstate__(self, state: dict) -> None:
+        state.setdefault("textures", None)  # pickled before scenes had textures
         self.__dict__.update(state)
 
     # --- basic facts -------------------------------------------------------------------
@@ -332,8 +344,10 @@ class Scene:
     def cast_raw(self, rays: np.ndarray) -> dict[str, np.ndarray]:
         """Cast float32 rays (..., 6) ``[origin, unit direction]`` in one open3d call.
 
-        Returns numpy arrays ``t_hit`` (...,), ``primitive_ids`` (...,) uint32 and
-        ``primitive_normals`` (..., 3) as open3d gives them (the renderer's fast path).
+        Returns numpy arrays ``t_hit`` (...,), ``primitive_ids`` (...,) uint32,
+        ``primitive_normals`` (..., 3) and ``primitive_uvs`` (..., 2) (barycentric weights of
+        the triangle's second and third vertex at the hit) as open3d gives them (the
+        renderer's fast path).
         """
         import open3d as o3d
 
@@ -342,6 +356,7 @@ class Scene:
             "t_hit": ans["t_hit"].numpy(),
             "primitive_ids": ans["primitive_ids"].numpy(),
             "primitive_normals": ans["primitive_normals"].numpy(),
+            "primitive_uvs": ans["primitive_uvs"].numpy(),
         }
 
     def occluded_raw(self, rays: np.ndarray, tnear: float = 0.0, tfar: float = math.inf) -> np.ndarray:
@@ -436,6 +451,8 @@ class Scene:
         new_id = (self.objects[-1].id + 1) if self.objects else 0
         ground = SceneObject(new_id, "ground", "ground", color, material="grass")
         tc = np.concatenate([self.triangle_color, np.tile(np.asarray(color, np.float32), (2, 1))])
+        textures = None if self.textures is None else SceneTextures.concatenate([self.textures, None],
+                                                                                [self.n_triangles, 2])
         return Scene(
             np.concatenate([self.vertices, quad]),
             np.concatenate([self.triangles, tris]),
@@ -444,6 +461,7 @@ class Scene:
             name=self.name,
             triangle_color=tc,
             metadata={**self.metadata, "added_ground": True},
+            textures=textures,
         )
 
     def fingerprint(self) -> str:
@@ -455,6 +473,8 @@ class Scene:
             h.update(np.ascontiguousarray(arr).tobytes())
         for o in self.objects:
             h.update(repr((o.id, o.name, o.kind, o.material, o.landmark, o.color.tobytes())).encode())
+        if self.textures is not None:  # untextured scenes keep the fingerprints they had
+            self.textures.digest_into(h)
         return h.hexdigest()
 
 

@@ -1,0 +1,432 @@
+"""Compiled per-pixel kernels of the renderer (numba): shading, shadow-ray set-up, texture
+lookup, sRGB encoding, edge detection and the adaptive supersampling resolve.
+
+There is no separate NumPy path: with ``NUMBA_DISABLE_JIT=1`` the very same functions run as
+plain Python (slowly), which is how the kernels can be stepped through in a debugger.
+
+Every kernel works on one ray at a time, in float32, with no reductions across rays, so a
+frame's result does not depend on the number of threads (``prange`` only splits the loop):
+the frames of a clip are the same bit for bit whether rendered by 1 thread or many, in one
+process or in workers. The compiled machine code is cached (``cache=True``) under the user's
+cache folder (``$XDG_CACHE_HOME/studykit/numba``, or ``$NUMBA_CACHE_DIR`` when set), so only
+the first import on a machine pays the compile time.
+
+Colour: albedos and texels are sRGB-encoded; the tables hold them decoded to linear light
+(the sRGB curve, IEC 61966-2-1), lighting is linear, and the output is encoded back with the
+sRGB curve through a 65,536-entry table (exact to 0.05 of an 8-bit step, cheaper than a
+power per channel).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import os
+from pathlib import Path
+
+import warnings
+
+import numba
+import numpy as np
+
+# open3d brings an older TBB than numba's TBB layer accepts; numba then falls back to its
+# OpenMP layer (the one it uses anyway) but says so on every first launch
+warnings.filterwarnings("ignore", message="The TBB threading layer requires TBB version",
+                        category=numba.NumbaWarning)
+
+__all__ = [
+    "P",
+    "SRGB_ENCODE",
+    "SRGB_DECODE_U8",
+    "srgb_to_linear",
+    "linear_to_srgb",
+    "shadow_rays",
+    "apply_occlusion",
+    "shade",
+    "encode",
+    "find_edges",
+    "subsample_rays",
+    "resolve_samples",
+]
+
+
+def _cache_dir() -> str:
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return os.environ["NUMBA_CACHE_DIR"]
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return str(Path(base) / "studykit" / "numba")
+
+
+# numba picks a function's cache folder when it is decorated: point it at the user cache for
+# the decorations of this module only, and restore the global setting for everyone else.
+_saved_cache_dir = numba.config.CACHE_DIR
+numba.config.CACHE_DIR = _cache_dir()
+try:
+    _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+    _ijit = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+    _pjit = numba.njit(cache=True, nogil=True, error_model="numpy", parallel=True)
+
+    # --- sRGB ------------------------------------------------------------------------------
+
+    def srgb_to_linear(c):
+        """sRGB-encoded values in [0, 1] (any shape) to linear light (float32)."""
+        c = np.asarray(c, np.float64)
+        lin = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+        return lin.astype(np.float32)
+
+    def linear_to_srgb(c):
+        """Linear light in [0, 1] (any shape) to sRGB-encoded values (float64)."""
+        c = np.clip(np.asarray(c, np.float64), 0.0, 1.0)
+        return np.where(c <= 0.0031308, 12.92 * c, 1.055 * c ** (1 / 2.4) - 0.055)
+
+    _LUT_N = 65536
+    #: uint8 sRGB code of linear values i / 65535
+    SRGB_ENCODE = np.round(linear_to_srgb(np.arange(_LUT_N) / (_LUT_N - 1)) * 255.0).astype(np.uint8)
+    #: linear float32 of every 8-bit sRGB code
+    SRGB_DECODE_U8 = srgb_to_linear(np.arange(256) / 255.0)
+
+    # --- the look's constants, one float32 vector ---------------------------------------------
+
+    class P(enum.IntEnum):
+        """Indices into the float32 parameter vector the shading kernel takes."""
+
+        SUN = 0  # 3: unit vector towards the sun
+        SUN_COL = 3  # 3: linear sun colour x intensity
+        AMB_COL = 6  # 3: linear ambient (sky) light
+        HAZE_COL = 9  # 3: linear horizon colour the haze fades to
+        ZENITH = 12  # 3
+        BELOW = 15  # 3
+        WINDOW = 18  # 3
+        GROUND = 21  # 3: virtual ground colour
+        SUN_RAW = 24  # 3: linear sun colour without the intensity (water glint, sky disc)
+        HAZE_K = 27  # -1 / haze distance (0: no haze)
+        INV_FLOOR = 28
+        INV_WINDOW = 29
+        PIXEL_ANGLE = 30  # rad per pixel (pattern and texture filtering)
+        GROUND_Y = 31
+        VIRTUAL_GROUND = 32  # 1.0 or 0.0
+        SUN_UP = 33  # max(sun.y, 0)
+        N = 34
+
+    # material codes, the order of studykit.scene.MATERIALS
+    _PLAIN, _FACADE, _ROOF, _WATER, _GRASS, _ASPHALT, _FOLIAGE, _METAL, _STONE = range(9)
+
+    @_ijit
+    def _sky(dx, dy, dz, p):
+        """Linear sky colour of a unit view direction."""
+        if dy < 0.0:
+            u = min(-dy * np.float32(6.0), np.float32(1.0))
+            r = p[P.HAZE_COL] + (p[P.BELOW] - p[P.HAZE_COL]) * u
+            g = p[P.HAZE_COL + 1] + (p[P.BELOW + 1] - p[P.HAZE_COL + 1]) * u
+            b = p[P.HAZE_COL + 2] + (p[P.BELOW + 2] - p[P.HAZE_COL + 2]) * u
+        else:
+            u = math.sqrt(dy)
+            r = p[P.HAZE_COL] + (p[P.ZENITH] - p[P.HAZE_COL]) * u
+            g = p[P.HAZE_COL + 1] + (p[P.ZENITH + 1] - p[P.HAZE_COL + 1]) * u
+            b = p[P.HAZE_COL + 2] + (p[P.ZENITH + 2] - p[P.HAZE_COL + 2]) * u
+        c = dx * p[P.SUN] + dy * p[P.SUN + 1] + dz * p[P.SUN + 2]
+        if c > np.float32(0.85):
+            c2 = c * c
+            c8 = c2 * c2 * c2 * c2
+            c24 = c8 * c8 * c8
+            c600 = c24**25
+            k = np.float32(0.35) * c24 + np.float32(0.6) * c600
+            r += k * p[P.SUN_RAW]
+            g += k * p[P.SUN_RAW + 1]
+            b += k * p[P.SUN_RAW + 2]
+        return r, g, b
+
+    @_jit
+    def _texel(texels, off, w, h, s, t):
+        """Bilinear, wrapping lookup at texture coordinates (s, t) (origin bottom-left) in one
+        mip level stored as sRGB uint8 rows from the top; linear RGB."""
+        x = s * w - np.float32(0.5)
+        y = (np.float32(1.0) - t) * h - np.float32(0.5)
+        fx0 = math.floor(x)
+        fy0 = math.floor(y)
+        ax = x - fx0
+        ay = y - fy0
+        x0 = int(fx0) % w
+        y0 = int(fy0) % h
+        x1 = (x0 + 1) % w
+        y1 = (y0 + 1) % h
+        w00 = (1 - ax) * (1 - ay)
+        w10 = ax * (1 - ay)
+        w01 = (1 - ax) * ay
+        w11 = ax * ay
+        i00 = off + (y0 * w + x0) * 3
+        i10 = off + (y0 * w + x1) * 3
+        i01 = off + (y1 * w + x0) * 3
+        i11 = off + (y1 * w + x1) * 3
+        lut = SRGB_DECODE_U8
+        r = w00 * lut[texels[i00]] + w10 * lut[texels[i10]] + w01 * lut[texels[i01]] + w11 * lut[texels[i11]]
+        g = (w00 * lut[texels[i00 + 1]] + w10 * lut[texels[i10 + 1]] + w01 * lut[texels[i01 + 1]]
+             + w11 * lut[texels[i11 + 1]])
+        b = (w00 * lut[texels[i00 + 2]] + w10 * lut[texels[i10 + 2]] + w01 * lut[texels[i01 + 2]]
+             + w11 * lut[texels[i11 + 2]])
+        return r, g, b
+
+    @_jit
+    def _texture(tex, s, t, lod, texels, levels, n_levels):
+        """Trilinear (mip-mapped) lookup in texture ``tex`` at level of detail ``lod`` (log2
+        of texels per pixel footprint)."""
+        top = n_levels[tex] - 1
+        if lod <= 0.0 or top == 0:
+            lvl = 0
+            frac = np.float32(0.0)
+        elif lod >= top:
+            lvl = top
+            frac = np.float32(0.0)
+        else:
+            lvl = int(lod)
+            frac = np.float32(lod - lvl)
+        r, g, b = _texel(texels, levels[tex, lvl, 0], levels[tex, lvl, 1], levels[tex, lvl, 2], s, t)
+        if frac > 0.0:
+            r1, g1, b1 = _texel(texels, levels[tex, lvl + 1, 0], levels[tex, lvl + 1, 1], levels[tex, lvl + 1, 2], s, t)
+            r += (r1 - r) * frac
+            g += (g1 - g) * frac
+            b += (b1 - b) * frac
+        return r, g, b
+
+    @_ijit
+    def _shade_one(i, rays, t_hit, prim, normals, uvs, vis, p, color, material, tri_tex, tri_uv, tri_density,
+                   tex_factor, texels, levels, n_levels):
+        """Linear RGB of ray ``i``."""
+        ox, oy, oz = rays[i, 0], rays[i, 1], rays[i, 2]
+        dx, dy, dz = rays[i, 3], rays[i, 4], rays[i, 5]
+        tri = prim[i]
+        if tri < 0:
+            r, g, b = _sky(dx, dy, dz, p)
+            if p[P.VIRTUAL_GROUND] > 0.0 and dy < 0.0:
+                tg = (p[P.GROUND_Y] - oy) / dy
+                if tg > 0.0:
+                    light = p[P.SUN_UP]
+                    gr = p[P.GROUND] * (light * p[P.SUN_COL] + p[P.AMB_COL])
+                    gg = p[P.GROUND + 1] * (light * p[P.SUN_COL + 1] + p[P.AMB_COL + 1])
+                    gb = p[P.GROUND + 2] * (light * p[P.SUN_COL + 2] + p[P.AMB_COL + 2])
+                    f = math.exp(tg * p[P.HAZE_K])
+                    r = p[P.HAZE_COL] + (gr - p[P.HAZE_COL]) * f
+                    g = p[P.HAZE_COL + 1] + (gg - p[P.HAZE_COL + 1]) * f
+                    b = p[P.HAZE_COL + 2] + (gb - p[P.HAZE_COL + 2]) * f
+            return r, g, b
+        t = t_hit[i]
+        nx, ny, nz = normals[i, 0], normals[i, 1], normals[i, 2]
+        ndd = nx * dx + ny * dy + nz * dz
+        if ndd > 0.0:  # turn the normal towards the viewer
+            nx, ny, nz, ndd = -nx, -ny, -nz, -ndd
+        px, py, pz = ox + dx * t, oy + dy * t, oz + dz * t
+        mat = material[tri]
+        footprint = t * p[P.PIXEL_ANGLE]
+        tex = tri_tex[tri]
+        if tex >= 0:
+            b1, b2 = uvs[i, 0], uvs[i, 1]
+            b0 = np.float32(1.0) - b1 - b2
+            s = b0 * tri_uv[tri, 0, 0] + b1 * tri_uv[tri, 1, 0] + b2 * tri_uv[tri, 2, 0]
+            tt = b0 * tri_uv[tri, 0, 1] + b1 * tri_uv[tri, 1, 1] + b2 * tri_uv[tri, 2, 1]
+            # the pixel's footprint on the surface grows as it is seen at a grazing angle
+            slant = max(-ndd, np.float32(0.2))
+            lod = math.log2(max(footprint / slant, np.float32(1e-6))) + tri_density[tri]
+            r, g, b = _texture(tex, s, tt, lod, texels, levels, n_levels)
+            r *= tex_factor[tex, 0]
+            g *= tex_factor[tex, 1]
+            b *= tex_factor[tex, 2]
+        else:
+            r, g, b = color[tri, 0], color[tri, 1], color[tri, 2]
+        if mat == _FACADE and abs(ny) < 0.3:
+            # window rows on vertical walls: position along the wall (perpendicular to the
+            # normal, symmetric in its sign) in window pitches, and up it in storeys
+            fs = (px * nz - pz * nx) * p[P.INV_WINDOW]
+            fs -= math.floor(fs)
+            fy = py * p[P.INV_FLOOR]
+            fy -= math.floor(fy)
+            window = fs > 0.2 and fs < 0.8 and fy > 0.3 and fy < 0.8 and py > 2.2
+            # blend towards the pattern's mean where a window is smaller than a pixel (no moire)
+            fade = min(max((footprint - np.float32(0.35)) / np.float32(0.9), np.float32(0.0)), np.float32(1.0))
+            shop = np.float32(0.7) if py < 2.2 else np.float32(1.0)
+            cov, rest = np.float32(0.3), np.float32(0.7)
+            gr, gg, gb = p[P.WINDOW], p[P.WINDOW + 1], p[P.WINDOW + 2]
+            if window:
+                r = (gr + rest * (r - gr) * fade) * shop
+                g = (gg + rest * (g - gg) * fade) * shop
+                b = (gb + rest * (b - gb) * fade) * shop
+            else:
+                r = (r + cov * (gr - r) * fade) * shop
+                g = (g + cov * (gg - g) * fade) * shop
+                b = (b + cov * (gb - b) * fade) * shop
+        elif mat == _GRASS or mat == _FOLIAGE:
+            # periods of 100 m and more only: finer patterns alias at aerial distances
+            f = np.float32(1.0) + np.float32(0.16) * math.sin(px * np.float32(0.045) + math.sin(pz * np.float32(0.031))) \
+                * math.sin(pz * np.float32(0.052) + np.float32(0.7) * math.sin(px * np.float32(0.027)))
+            r *= f
+            g *= f
+            b *= f
+        cos_sun = nx * p[P.SUN] + ny * p[P.SUN + 1] + nz * p[P.SUN + 2]
+        direct = cos_sun if (cos_sun > 0.0 and vis[i] != 0) else np.float32(0.0)
+        amb = ny * np.float32(0.45) + np.float32(0.55)  # hemispherical sky light
+        lr = r * (direct * p[P.SUN_COL] + amb * p[P.AMB_COL])
+        lg = g * (direct * p[P.SUN_COL + 1] + amb * p[P.AMB_COL + 1])
+        lb = b * (direct * p[P.SUN_COL + 2] + amb * p[P.AMB_COL + 2])
+        if mat == _WATER:
+            cos_i = min(max(-ndd, np.float32(0.0)), np.float32(1.0))
+            fres = np.float32(0.02) + np.float32(0.98) * (np.float32(1.0) - cos_i) ** 5
+            rx, ry, rz = dx + 2 * cos_i * nx, dy + 2 * cos_i * ny, dz + 2 * cos_i * nz
+            sr, sg, sb = _sky(rx, ry, rz, p)
+            gl = min(max(rx * p[P.SUN] + ry * p[P.SUN + 1] + rz * p[P.SUN + 2], np.float32(0.0)), np.float32(1.0))
+            gl = np.float32(1.5) * gl**300
+            lr = lr * (1 - fres) + sr * fres + gl * p[P.SUN_RAW]
+            lg = lg * (1 - fres) + sg * fres + gl * p[P.SUN_RAW + 1]
+            lb = lb * (1 - fres) + sb * fres + gl * p[P.SUN_RAW + 2]
+        elif mat == _METAL and direct > 0.0:
+            k = np.float32(2.0) * ndd
+            rx, ry, rz = dx - k * nx, dy - k * ny, dz - k * nz
+            sp = min(max(rx * p[P.SUN] + ry * p[P.SUN + 1] + rz * p[P.SUN + 2], np.float32(0.0)), np.float32(1.0))
+            sp = np.float32(0.5) * sp**40
+            lr += sp * p[P.SUN_COL]
+            lg += sp * p[P.SUN_COL + 1]
+            lb += sp * p[P.SUN_COL + 2]
+        f = math.exp(t * p[P.HAZE_K])
+        return (p[P.HAZE_COL] + (lr - p[P.HAZE_COL]) * f, p[P.HAZE_COL + 1] + (lg - p[P.HAZE_COL + 1]) * f,
+                p[P.HAZE_COL + 2] + (lb - p[P.HAZE_COL + 2]) * f)
+
+    @_ijit
+    def _code(v):
+        """8-bit sRGB code of a linear value."""
+        x = min(max(v, np.float32(0.0)), np.float32(1.0))
+        return SRGB_ENCODE[int(x * np.float32(65535.0) + np.float32(0.5))]
+
+    @_pjit
+    def shade(rays, t_hit, prim, normals, uvs, vis, p, color, material, tri_tex, tri_uv, tri_density, tex_factor,
+              texels, levels, n_levels, out_u8, out_lin):
+        """Shade every ray: into ``out_u8`` (N, 3) sRGB uint8 when it has N rows, else into
+        ``out_lin`` (N, 3) linear float32 (for supersampling, which averages in linear light)."""
+        n = len(t_hit)
+        to_u8 = out_u8.shape[0] == n
+        for i in numba.prange(n):
+            r, g, b = _shade_one(i, rays, t_hit, prim, normals, uvs, vis, p, color, material, tri_tex, tri_uv,
+                                 tri_density, tex_factor, texels, levels, n_levels)
+            if to_u8:
+                out_u8[i, 0] = _code(r)
+                out_u8[i, 1] = _code(g)
+                out_u8[i, 2] = _code(b)
+            else:
+                out_lin[i, 0] = r
+                out_lin[i, 1] = g
+                out_lin[i, 2] = b
+
+    @_pjit
+    def encode(lin, out):
+        """Linear float32 (N, 3) to sRGB uint8 (N, 3)."""
+        for i in numba.prange(lin.shape[0]):
+            out[i, 0] = _code(lin[i, 0])
+            out[i, 1] = _code(lin[i, 1])
+            out[i, 2] = _code(lin[i, 2])
+
+    # --- shadows ---------------------------------------------------------------------------------
+
+    @_jit
+    def shadow_rays(rays, t_hit, prim, normals, sun, out_rays, out_index, vis):
+        """Gather a shadow ray towards ``sun`` for every hit whose surface faces the sun.
+
+        Writes the rays into ``out_rays`` (N, 6) and their pixel indices into ``out_index``;
+        marks them 1 in ``vis`` (every other entry 0); returns how many there are.
+        """
+        k = 0
+        sx, sy, sz = sun[0], sun[1], sun[2]
+        for i in range(len(t_hit)):
+            vis[i] = 0
+            if prim[i] < 0:
+                continue
+            nx, ny, nz = normals[i, 0], normals[i, 1], normals[i, 2]
+            dx, dy, dz = rays[i, 3], rays[i, 4], rays[i, 5]
+            if nx * dx + ny * dy + nz * dz > 0.0:
+                nx, ny, nz = -nx, -ny, -nz
+            if nx * sx + ny * sy + nz * sz <= 0.0:
+                continue
+            t = t_hit[i]
+            out_rays[k, 0] = rays[i, 0] + dx * t
+            out_rays[k, 1] = rays[i, 1] + dy * t
+            out_rays[k, 2] = rays[i, 2] + dz * t
+            out_rays[k, 3] = sx
+            out_rays[k, 4] = sy
+            out_rays[k, 5] = sz
+            out_index[k] = i
+            vis[i] = 1
+            k += 1
+        return k
+
+    @_jit
+    def apply_occlusion(vis, index, blocked):
+        """Set ``vis`` to 0 at the ``index`` entries whose shadow ray is ``blocked``."""
+        for k in range(len(index)):
+            if blocked[k]:
+                vis[index[k]] = 0
+
+    # --- adaptive supersampling ------------------------------------------------------------------
+
+    @_jit
+    def find_edges(h, w, obj, t_hit, normals, vis, out_pixels):
+        """Pixels on an edge of the image: where the object, the surface orientation, the
+        sun's visibility or the depth (by more than 10 %) change to a 4-neighbour. Writes
+        their flat indices into ``out_pixels`` in increasing order; returns their number."""
+        flag = np.zeros(h * w, np.uint8)
+        for y in range(h):
+            for x in range(w):
+                i = y * w + x
+                for j in (i + 1 if x + 1 < w else -1, i + w if y + 1 < h else -1):
+                    if j < 0:
+                        continue
+                    edge = obj[i] != obj[j] or vis[i] != vis[j]
+                    if not edge and obj[i] >= 0:
+                        dot = normals[i, 0] * normals[j, 0] + normals[i, 1] * normals[j, 1] + normals[i, 2] * normals[j, 2]
+                        ti, tj = t_hit[i], t_hit[j]
+                        edge = abs(dot) < 0.95 or abs(ti - tj) > np.float32(0.1) * min(ti, tj)
+                    if edge:
+                        flag[i] = 1
+                        flag[j] = 1
+        k = 0
+        for i in range(h * w):
+            if flag[i]:
+                out_pixels[k] = i
+                k += 1
+        return k
+
+    @_pjit
+    def subsample_rays(pixels, w, h, offsets, origin, f, up, right, tx, ty, out):
+        """Rays through sub-pixel ``offsets`` (S, 2) (pixel units, x right, y down from the
+        centre) of the flat ``pixels``; ray ``k * S + s`` is sample ``s`` of pixel ``k``.
+        ``f``, ``up``, ``right`` (3,) are the camera's world axes, ``tx``/``ty`` the tangents
+        of the half fields of view (geometry.pixel_rays with shifted centres)."""
+        n_s = offsets.shape[0]
+        for k in numba.prange(len(pixels)):
+            row = pixels[k] // w
+            col = pixels[k] - row * w
+            for s in range(n_s):
+                u = (2.0 * (col + 0.5 + offsets[s, 0]) / w - 1.0) * tx
+                v = (1.0 - 2.0 * (row + 0.5 + offsets[s, 1]) / h) * ty
+                d0 = f[0] + v * up[0] + u * right[0]
+                d1 = f[1] + v * up[1] + u * right[1]
+                d2 = f[2] + v * up[2] + u * right[2]
+                inv = 1.0 / math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+                j = k * n_s + s
+                out[j, 0] = origin[0]
+                out[j, 1] = origin[1]
+                out[j, 2] = origin[2]
+                out[j, 3] = d0 * inv
+                out[j, 4] = d1 * inv
+                out[j, 5] = d2 * inv
+
+    @_pjit
+    def resolve_samples(lin, pixels, samples):
+        """Replace each edge pixel's linear colour in ``lin`` (N, 3) by the mean of its centre
+        sample and its S sub-samples ``samples`` (M * S, 3)."""
+        n_s = samples.shape[0] // max(len(pixels), 1)
+        wgt = np.float32(1.0 / (n_s + 1))
+        for k in numba.prange(len(pixels)):
+            i = pixels[k]
+            for c in range(3):
+                acc = lin[i, c]
+                for s in range(n_s):
+                    acc += samples[k * n_s + s, c]
+                lin[i, c] = acc * wgt
+finally:
+    numba.config.CACHE_DIR = _saved_cache_dir

@@ -1,0 +1,159 @@
+"""The frames of a clip rendered by worker processes, handed back in order.
+
+Each worker receives the scene once (pickled when the pool starts; it rebuilds its own
+ray-casting structure and shading tables on its first frame) and then only small per-frame
+requests (a pose and the render options). At most ``2 x workers`` frames are in flight, so
+memory stays flat in the clip's length. Workers shade on one thread each (the clip's
+parallelism is across frames); the kernels do not depend on the thread count, so the frames
+are the same bit for bit with any number of workers.
+
+Processes start with ``spawn`` (never ``fork``: open3d's and the shading kernels' thread
+pools do not survive a fork), so a script that renders with workers must guard its top level
+with ``if __name__ == "__main__":``. The pool is kept for the next clip of the same scene
+(the survey renders many) and closed by :func:`close_workers` or at exit.
+"""
+
+from __future__ import annotations
+
+import atexit
+import collections
+import concurrent.futures as cf
+import multiprocessing
+import os
+import pickle
+import threading
+import weakref
+from collections.abc import Iterator, Sequence
+from typing import Any
+
+import numpy as np
+
+from ..errors import RenderError
+from ..scene import Scene
+
+__all__ = ["default_workers", "render_poses", "close_workers"]
+
+# Below this many primary rays in a clip (about 20 frames of 720p) starting processes costs
+# more than it saves, and an automatic worker count renders in this process.
+_MIN_PARALLEL_RAYS = 20_000_000
+
+
+def default_workers() -> int:
+    """The cores this process may run on."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def _render_one(scene: Scene, pose, options: dict[str, Any]) -> np.ndarray:
+    from ._camera import Camera, render_camera
+
+    position, yaw, pitch = pose
+    cam = Camera(position, yaw, pitch, options["fov_y"], options["resolution"])
+    img, _ = render_camera(scene, cam, shadows=options["shadows"], antialias=options["antialias"],
+                           look=options["look"], haze=options.get("haze", True))
+    return img
+
+
+# --- worker side -----------------------------------------------------------------------------
+
+_WORKER_SCENE: list[Scene] = []
+
+
+def _init_worker(scene_bytes: bytes) -> None:
+    import numba
+
+    numba.set_num_threads(1)
+    _WORKER_SCENE[:] = [pickle.loads(scene_bytes)]
+
+
+def _work(pose, options) -> np.ndarray:
+    return _render_one(_WORKER_SCENE[0], pose, options)
+
+
+# --- parent side -----------------------------------------------------------------------------
+
+
+class _Pool:
+    def __init__(self, scene: Scene, workers: int) -> None:
+        ctx = multiprocessing.get_context("spawn")
+        self.scene_ref = weakref.ref(scene)
+        self.workers = workers
+        self.executor = cf.ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker,
+                                               initargs=(pickle.dumps(scene, protocol=pickle.HIGHEST_PROTOCOL),))
+
+    def serves(self, scene: Scene, workers: int) -> bool:
+        return self.scene_ref() is scene and self.workers == workers
+
+    def close(self) -> None:
+        self.executor.shutdown(wait=True, cancel_futures=True)
+
+
+_POOL: list[_Pool] = []
+_POOL_LOCK = threading.Lock()
+
+
+def _pool(scene: Scene, workers: int) -> _Pool:
+    with _POOL_LOCK:
+        if _POOL and _POOL[0].serves(scene, workers):
+            return _POOL[0]
+        close_workers()
+        pool = _Pool(scene, workers)
+        _POOL.append(pool)
+        return pool
+
+
+def close_workers() -> None:
+    """Stop the worker processes kept for the last clip's scene (if any)."""
+    while _POOL:
+        _POOL.pop().close()
+
+
+atexit.register(close_workers)
+
+
+def render_poses(scene: Scene, poses: Sequence, options: dict[str, Any], workers: int | None = None) -> Iterator[np.ndarray]:
+    """Frames (h, w, 3) uint8 of ``poses`` (``(position (3,), yaw, pitch)`` each), in order.
+
+    ``options``: ``fov_y``, ``resolution``, ``shadows``, ``antialias``, ``look`` (and
+    ``haze``). ``workers`` processes (``None``: :func:`default_workers`, but this process
+    alone for a clip too short to gain from more).
+    """
+    n = len(poses)
+    if workers is None:
+        w, h = options["resolution"]
+        workers = default_workers() if n * w * h >= _MIN_PARALLEL_RAYS else 1
+    try:
+        workers = int(workers)
+    except (TypeError, ValueError):
+        raise RenderError(f"workers must be a positive integer or None, got {workers!r}") from None
+    if workers < 1:
+        raise RenderError(f"workers must be a positive integer or None, got {workers}")
+    workers = min(workers, max(n, 1))
+    if workers == 1:
+        for pose in poses:
+            yield _render_one(scene, pose, options)
+        return
+    pool = _pool(scene, workers)
+    pending: collections.deque = collections.deque()
+    todo = iter(poses)
+    limit = 2 * workers
+    try:
+        for pose in todo:
+            pending.append(pool.executor.submit(_work, pose, options))
+            if len(pending) >= limit:
+                break
+        while pending:
+            try:
+                img = pending.popleft().result()
+            except cf.process.BrokenProcessPool as exc:
+                close_workers()
+                raise RenderError(f"a render worker process died ({exc}); try workers=1") from None
+            for pose in todo:
+                pending.append(pool.executor.submit(_work, pose, options))
+                break
+            yield img
+    finally:
+        for fut in pending:
+            fut.cancel()
