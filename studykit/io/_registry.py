@@ -1,18 +1,28 @@
 """The one registry of file formats: parse and export functions keyed by format name and
 file suffix, with content sniffing where several formats share a suffix (``.json``,
-``.csv``, ``.txt``)."""
+``.csv``, ``.txt``). One way: the format modules only expose their ``FORMATS``
+(:class:`~studykit.io._format.FormatSpec`); this module imports them and assembles the
+registry, as trimesh assembles its loaders."""
 
 from __future__ import annotations
 
 import dataclasses
+import functools
+import importlib
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from ..errors import FormatError
 from ..shot import Shot
 from ._common import ImportOptions, read_text
+from ._format import FormatSpec
 
-__all__ = ["FormatInfo", "register", "formats", "load_shots", "load_shot", "format_for", "exporter"]
+__all__ = ["FORMAT_MODULES", "FormatInfo", "formats", "load_shots", "load_shot", "format_for", "exporter"]
+
+#: The format modules, in the order :func:`formats` lists them. Each exposes a ``FORMATS``
+#: tuple of :class:`~studykit.io._format.FormatSpec`; adding a format = a module with its
+#: ``FORMATS`` and its name here. Imported on first use (pymavlink, lxml load only then).
+FORMAT_MODULES = ("session", "trajectory", "earthstudio", "kml", "litchi", "qgc", "wpml")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -36,62 +46,55 @@ class _Format:
     sniff: Callable[[str], bool] | None
 
 
-_FORMATS: dict[str, _Format] = {}
-
-
-def register(
-    name: str,
-    suffixes: Sequence[str],
-    description: str,
-    *,
-    load=None,
-    export=None,
-    sniff=None,
-    options: Sequence[str] = (),
-) -> None:
-    """Add a format. ``load(path, ImportOptions) -> list[Shot]``; ``export(waypoints, path,
-    context) -> None`` (see :mod:`studykit.io._export`); ``sniff(text) -> bool`` tells this
-    format's files from others with the same suffix."""
-    info = FormatInfo(name, tuple(s.lower() for s in suffixes), description, load is not None, export is not None, tuple(options))
-    _FORMATS[name] = _Format(info, load, export, sniff)
+@functools.cache
+def _formats() -> dict[str, _Format]:
+    """The registry, assembled from the format modules' ``FORMATS`` (once)."""
+    out: dict[str, _Format] = {}
+    for module_name in FORMAT_MODULES:
+        module = importlib.import_module(f"{__package__}.{module_name}")
+        for spec in module.FORMATS:
+            if not isinstance(spec, FormatSpec):
+                raise FormatError(f"{module.__name__}.FORMATS holds {spec!r}; expected FormatSpec entries")
+            if spec.name in out:
+                raise FormatError(f"format {spec.name!r} of {module.__name__} is already defined by another module")
+            info = FormatInfo(
+                spec.name, tuple(x.lower() for x in spec.suffixes), spec.description,
+                spec.load is not None, spec.export is not None, tuple(spec.options),
+            )
+            out[spec.name] = _Format(info, spec.load, spec.export, spec.sniff)
+    return out
 
 
 def formats() -> tuple[FormatInfo, ...]:
-    """Every registered format, in registration order."""
-    _ensure_loaded()
-    return tuple(f.info for f in _FORMATS.values())
-
-
-def _ensure_loaded() -> None:
-    # The format modules register themselves on import; importing the package does that.
-    from . import earthstudio, kml, litchi, qgc, session, trajectory, wpml  # noqa: F401
+    """Every format, in the order of :data:`FORMAT_MODULES`."""
+    return tuple(f.info for f in _formats().values())
 
 
 def _by_name(name: str) -> _Format:
-    _ensure_loaded()
-    if name not in _FORMATS:
-        raise FormatError(f"unknown format {name!r}; expected one of {sorted(_FORMATS)}")
-    return _FORMATS[name]
+    registry = _formats()
+    if name not in registry:
+        raise FormatError(f"unknown format {name!r}; expected one of {sorted(registry)}")
+    return registry[name]
 
 
 def format_for(path: Path | str, format: str | None = None, *, need: str = "load") -> str:
     """The format name of ``path``: ``format`` if given, else by suffix, sniffing the content
     when several formats share the suffix."""
-    _ensure_loaded()
+    registry = _formats()
     path = Path(path)
     if format is not None:
         f = _by_name(format)
         if (need == "load" and f.load is None) or (need == "export" and f.export is None):
-            able = sorted(n for n, g in _FORMATS.items() if (g.load if need == "load" else g.export))
+            able = sorted(n for n, g in registry.items() if (g.load if need == "load" else g.export))
             raise FormatError(f"format {format!r} cannot {need}; formats that can: {able}")
         return format
     suffix = path.suffix.lower()
     cands = [
-        f for f in _FORMATS.values()
+        f for f in registry.values()
         if suffix in f.info.suffixes and (f.load if need == "load" else f.export) is not None
     ]
     if not cands:
-        known = sorted({s for f in _FORMATS.values() for s in f.info.suffixes if (f.load if need == "load" else f.export)})
+        known = sorted({s for f in registry.values() for s in f.info.suffixes if (f.load if need == "load" else f.export)})
         raise FormatError(f"{path}: cannot tell the format from suffix {suffix!r}; expected one of {known} or format=...")
     if len(cands) == 1 or need == "export":
         return cands[0].info.name
@@ -117,7 +120,7 @@ def load_shots(path, format: str | None = None, *, origin=None, **options) -> li
     if not path.is_file():
         raise FormatError(f"{path}: no such file")
     name = format_for(path, format)
-    f = _FORMATS[name]
+    f = _formats()[name]
     opts = ImportOptions.make(origin=origin, **options)
     opts.check_extra(name, f.info.options)
     shots = f.load(path, opts)
@@ -148,4 +151,5 @@ def load_shot(path, format: str | None = None, *, origin=None, shot=None, **opti
 
 
 def exporter(name: str):
+    """The export function of format ``name`` (None if it cannot export)."""
     return _by_name(name).export

@@ -37,7 +37,7 @@ from ..geometry import forward, yaw_pitch_from_direction
 from ..shot import GeoOrigin, Target
 from . import _geo
 from ._common import GeoPoint, ImportOptions, View, build_shot, fail, finite, json_path, read_json, warn
-from ._registry import register
+from ._format import FormatSpec
 
 __all__ = ["load_tracking_json", "load_esp", "GES_SPHERE_RADIUS_M"]
 
@@ -344,6 +344,12 @@ def _check_poi_aim(views, poi, origin, path) -> None:
              "undocumented altitude model)")
 
 
-register("earth-studio-json", (".json",), "Google Earth Studio 3D tracking export (cameraFrames, trackPoints)",
-         load=load_tracking_json, sniff=lambda text: '"cameraFrames"' in text, options=("frame_step",))
-register("esp", (".esp",), "Google Earth Studio project (.esp): keyframed camera, point of interest", load=load_esp)
+#: this module's formats, assembled by :mod:`studykit.io._registry`
+FORMATS = (
+    FormatSpec("earth-studio-json", (".json",), "Google Earth Studio 3D tracking export (cameraFrames, trackPoints)",
+        load=load_tracking_json,
+        sniff=lambda text: '"cameraFrames"' in text,
+        options=("frame_step",)),
+    FormatSpec("esp", (".esp",), "Google Earth Studio project (.esp): keyframed camera, point of interest",
+        load=load_esp),
+)

@@ -26,7 +26,7 @@ from lxml import etree
 from ..shot import Target
 from . import _geo
 from ._common import ImportOptions, View, build_shot, default_origin, fail, finite, warn, atomic_write_bytes
-from ._registry import register
+from ._format import FormatSpec
 from ._xml import child, local, parse_xml, text_of
 
 __all__ = ["load_kml", "write_kml_tour", "KML_NS", "GX_NS"]
@@ -255,5 +255,10 @@ def _sniff(text: str) -> bool:
     return "<kml" in text[:4096]
 
 
-register("kml", (".kml",), "Google Earth KML: gx:Tour of FlyTo Camera/LookAt, placemark camera views",
-         load=load_kml, export=write_kml_tour, sniff=_sniff)
+#: this module's formats, assembled by :mod:`studykit.io._registry`
+FORMATS = (
+    FormatSpec("kml", (".kml",), "Google Earth KML: gx:Tour of FlyTo Camera/LookAt, placemark camera views",
+        load=load_kml,
+        export=write_kml_tour,
+        sniff=_sniff),
+)

@@ -8,9 +8,13 @@ above ground), ``speed(m/s)`` (0 = the mission's cruise speed) and the waypoint'
 (``poi_latitude``, ``poi_longitude``, ``poi_altitude(m)``; all zero = none). A waypoint with
 gimbal mode 1 looks at its POI (yaw and pitch toward it) and gets the POI as its target;
 every POI is a target candidate. With gimbal mode 0 the gimbal is not controlled by the
-mission and the pitch is taken from ``gimbalpitchangle`` (with a warning). Actions and curved
-turns (``curvesize`` > 0) are dropped with a warning. Heights above take-off are measured
-from the origin's height; heights above ground from a flat ground (warned).
+mission and the pitch is taken from ``gimbalpitchangle`` (with a warning). Actions (type −1
+and the "stay 0 ms" of zero-filled slots are none) and curved turns (``curvesize`` > 0) are
+dropped with a warning that names each waypoint line once. Heights above take-off are
+measured from the origin's height; heights above ground from a flat ground (warned). The file
+does not say where the take-off was: without ``origin=`` (or ``ground_alt_m=``) the frame is
+centred on the first waypoint at 0 m, and a warning names the option — a re-import of an
+exported plan needs the shot's origin to land where it was.
 
 Export writes Litchi's full 48-column layout with gimbal mode 2 (interpolate), heights above
 take-off (the origin), each waypoint's heading and gimbal pitch, and the speed of the segment
@@ -27,7 +31,7 @@ from ..errors import FormatError
 from ..shot import Target
 from . import _geo
 from ._common import GeoPoint, ImportOptions, View, atomic_write_text, build_shot, default_origin, fail, finite, read_text, warn
-from ._registry import register
+from ._format import FormatSpec
 
 __all__ = ["load_litchi", "write_litchi", "LITCHI_COLUMNS", "LITCHI_MAX_SPEED_M_S", "LITCHI_MAX_WAYPOINTS"]
 
@@ -66,7 +70,7 @@ def load_litchi(path: Path, opts: ImportOptions) -> list:
     body = rows[1:]
     if len(body) < 2:
         raise fail(path, f"{len(body)} waypoint(s); a mission needs at least two", line=len(rows))
-    views, cands, gimbal_free, actions, curves, ground_rows = [], [], [], {}, [], []
+    views, cands, gimbal_free, actions, curves, ground_rows, takeoff_rows = [], [], [], {}, [], [], []
     origin_hint = None
     parsed = []
     for k, row in enumerate(body):
@@ -94,6 +98,8 @@ def load_litchi(path: Path, opts: ImportOptions) -> list:
             raise fail(path, f"altitudemode {mode}: expected 0 (above take-off) or 1 (above ground)", line=line)
         if mode == 1:
             ground_rows.append(line)
+        else:
+            takeoff_rows.append(line)
         h = ground + num("altitude(m)")
         gmode = int(num("gimbalmode"))
         if gmode not in (0, 1, 2):
@@ -109,9 +115,17 @@ def load_litchi(path: Path, opts: ImportOptions) -> list:
             gimbal_free.append(line)
         for i in range(1, 16):
             a = f"actiontype{i}"
-            if a in col and row[col[a]].strip() not in ("", "-1"):
-                kind = int(finite(row[col[a]], path, f"column {a!r}", line=line))
-                actions.setdefault(_ACTIONS.get(kind, f"type {kind}"), []).append(line)
+            if a not in col or not row[col[a]].strip():
+                continue
+            kind = int(finite(row[col[a]], path, f"column {a!r}", line=line))
+            param = num(f"actionparam{i}", 0.0)
+            # −1 is Litchi's empty slot; some writers fill unused slots with 0, 0 — a "stay"
+            # of 0 ms, which does nothing and is no action either
+            if kind < 0 or (kind == 0 and param == 0):
+                continue
+            lines = actions.setdefault(_ACTIONS.get(kind, f"type {kind}"), [])
+            if line not in lines:  # one mention per waypoint, however many slots hold it
+                lines.append(line)
         if num("curvesize(m)", 0.0) > 0:
             curves.append(line)
         speed = num("speed(m/s)", 0.0)
@@ -134,6 +148,11 @@ def load_litchi(path: Path, opts: ImportOptions) -> list:
     if ground_rows:
         warn(f"{path}: heights above ground (altitudemode 1) at lines {sorted(set(ground_rows))} are measured from a "
              f"flat ground at {ground:g} m (no terrain model); pass ground_alt_m=... to change it")
+    if opts.origin is None and opts.ground_alt_m is None and takeoff_rows:
+        warn(f"{path}: Litchi files do not record the take-off point, and heights are above it: without origin= "
+             f"the local frame is centred on the first waypoint at {ground:g} m ellipsoidal height, so geodetic "
+             "heights (and a re-export) are off by the real take-off altitude; pass origin=(lat_deg, lon_deg, alt_m) "
+             "of the take-off point (for a file studykit exported: the origin of its shot), or ground_alt_m=")
     origin = default_origin(views, opts)
     targets = []
     for c in dict.fromkeys(cands):
@@ -173,5 +192,10 @@ def _sniff(text: str) -> bool:
     return "latitude" in head and "gimbalpitchangle" in head
 
 
-register("litchi", (".csv",), "Litchi mission CSV (waypoints, heading, gimbal pitch, POI)", load=load_litchi,
-         export=write_litchi, sniff=_sniff)
+#: this module's formats, assembled by :mod:`studykit.io._registry`
+FORMATS = (
+    FormatSpec("litchi", (".csv",), "Litchi mission CSV (waypoints, heading, gimbal pitch, POI)",
+        load=load_litchi,
+        export=write_litchi,
+        sniff=_sniff),
+)

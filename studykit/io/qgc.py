@@ -16,8 +16,10 @@ DO_GIMBAL_MANAGER_PITCHYAW (param 1 pitch, param 2 yaw; earth-frame yaw with fla
 relative to the vehicle) set the gimbal until changed. DO_SET_ROI / DO_SET_ROI_LOCATION make
 the following keyframes look at the region of interest (yaw and pitch toward it, the ROI as
 their target) until DO_SET_ROI_NONE or an ROI at 0, 0; every ROI is a target candidate.
-DO_CHANGE_SPEED is kept as per-keyframe speed. Every other command is dropped with a warning
-that lists it.
+DO_CHANGE_SPEED is kept as per-keyframe speed; before the first one the keyframes get the
+plan's default speed — ``hoverSpeed`` for multirotors, ``cruiseSpeed`` for fixed-wing and
+VTOL ``vehicleType`` s, as QGC's plan format defines them. Every other command is dropped
+with a warning that lists it.
 
 Export (``.plan``): per waypoint a DO_CHANGE_SPEED when the speed toward it changes, a
 DO_GIMBAL_MANAGER_PITCHYAW with the gimbal pitch, and a NAV_WAYPOINT (frame 3, height above
@@ -38,7 +40,7 @@ from ..errors import FormatError
 from ..shot import GeoOrigin, Target
 from . import _geo
 from ._common import GeoPoint, ImportOptions, View, atomic_write_text, build_shot, fail, finite, json_path, read_json, read_text, warn
-from ._registry import register
+from ._format import FormatSpec
 
 __all__ = ["MissionItem", "load_plan", "load_wpl", "write_plan", "mission_shot"]
 
@@ -109,7 +111,29 @@ def _plan_items(path: Path):
         items.append(MissionItem(int(it["command"]), int(it["frame"]), p, at, extra))
     if skipped:
         warn(f"{path}: dropped unsupported complex mission items: " + "; ".join(skipped))
-    return items, home_origin, mission.get("cruiseSpeed")
+    return items, home_origin, _default_speed(mission, path)
+
+
+#: MAV_TYPEs that fly missions as fixed wings: QGC's plan format gives them ``cruiseSpeed``;
+#: every other vehicle (multirotors, helicopters, rovers) flies at ``hoverSpeed``.
+_FIXED_WING_TYPES = frozenset(
+    e for name, e in vars(mav).items() if name == "MAV_TYPE_FIXED_WING" or name.startswith("MAV_TYPE_VTOL_")
+)
+
+
+def _default_speed(mission: dict, path: Path) -> float | None:
+    """The mission's default forward speed (m/s): QGC's plan format keeps two, ``cruiseSpeed``
+    for fixed-wing and VTOL vehicles and ``hoverSpeed`` for multirotors, chosen by
+    ``vehicleType`` (MAV_TYPE; without it, ``hoverSpeed`` where given: studykit plans camera
+    drones)."""
+    kind = mission.get("vehicleType")
+    fixed_wing = isinstance(kind, int) and not isinstance(kind, bool) and kind in _FIXED_WING_TYPES
+    key = "cruiseSpeed" if fixed_wing or (kind is None and "hoverSpeed" not in mission) else "hoverSpeed"
+    value = mission.get(key)
+    if value is None:
+        return None
+    speed = finite(value, path, key, json_at=f"$.mission.{key}")
+    return speed if speed > 0 else None
 
 
 def _wpl_items(path: Path):
@@ -328,13 +352,16 @@ def write_plan(wps, path: Path, options: dict) -> None:
         items[-1].update({"Altitude": items[-1]["params"][6], "AltitudeMode": 1, "AMSLAltAboveTerrain": None})
         seq += 1
     o = wps.origin
+    # a multirotor (vehicleType 2) flies at hoverSpeed where no DO_CHANGE_SPEED says otherwise;
+    # cruiseSpeed (fixed wings) gets the same value so that no reader falls back to 15 m/s
+    default_speed = float(np.median(wps.approach_speed_m_s))
     plan = {
         "fileType": "Plan",
         "geoFence": {"circles": [], "polygons": [], "version": 2},
         "groundStation": "studykit",
         "mission": {
-            "cruiseSpeed": float(np.median(wps.approach_speed_m_s)), "firmwareType": firmware_type, "globalPlanAltitudeMode": 1,
-            "hoverSpeed": 5, "items": items, "plannedHomePosition": [o.lat_deg, o.lon_deg, o.alt_m],
+            "cruiseSpeed": default_speed, "firmwareType": firmware_type, "globalPlanAltitudeMode": 1,
+            "hoverSpeed": default_speed, "items": items, "plannedHomePosition": [o.lat_deg, o.lon_deg, o.alt_m],
             "vehicleType": 2, "version": 2,
         },
         "rallyPoints": {"points": [], "version": 2},
@@ -343,6 +370,12 @@ def write_plan(wps, path: Path, options: dict) -> None:
     atomic_write_text(path, json.dumps(plan, indent=4) + "\n")
 
 
-register("qgc-plan", (".plan",), "QGroundControl mission plan (.plan JSON)", load=load_plan, export=write_plan)
-register("qgc-wpl", (".waypoints", ".txt"), "QGC WPL 110 text mission (ArduPilot)", load=load_wpl,
-         sniff=lambda text: text.lstrip().startswith("QGC WPL"))
+#: this module's formats, assembled by :mod:`studykit.io._registry`
+FORMATS = (
+    FormatSpec("qgc-plan", (".plan",), "QGroundControl mission plan (.plan JSON)",
+        load=load_plan,
+        export=write_plan),
+    FormatSpec("qgc-wpl", (".waypoints", ".txt"), "QGC WPL 110 text mission (ArduPilot)",
+        load=load_wpl,
+        sniff=lambda text: text.lstrip().startswith("QGC WPL")),
+)

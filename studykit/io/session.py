@@ -21,7 +21,7 @@ from ..errors import FormatError, ShotError
 from ..model import VehicleLimits
 from ..shot import Shot
 from ._common import ImportOptions, atomic_write_text, read_json, warn
-from ._registry import register
+from ._format import FormatSpec
 
 __all__ = [
     "EXPERTISE",
@@ -261,4 +261,9 @@ def _sniff(text: str) -> bool:
     return f'"{FORMAT_TAG}"' in text
 
 
-register("session", (".json",), "studykit participant session (JSON, session.schema.json)", load=_load, sniff=_sniff)
+#: this module's formats, assembled by :mod:`studykit.io._registry`
+FORMATS = (
+    FormatSpec("session", (".json",), "studykit participant session (JSON, session.schema.json)",
+        load=_load,
+        sniff=_sniff),
+)

@@ -24,7 +24,7 @@ from ..errors import FormatError, ShotError
 from ..model import GRAVITY
 from ..shot import Shot, Trajectory
 from ._common import ImportOptions, atomic_write_text, fail, read_json, read_text
-from ._registry import register
+from ._format import FormatSpec
 
 __all__ = ["STATE_COLUMNS", "INPUT_COLUMNS", "save_trajectory", "load_trajectory", "trajectory_sidecar"]
 
@@ -210,5 +210,9 @@ def _load_shot(path: Path, opts: ImportOptions) -> list[Shot]:
         raise fail(path, str(exc), json_at="$.shot") from None
 
 
-register("trajectory", (".json", ".csv"), "studykit trajectory (CSV per stage + JSON sidecar); loads its shot",
-         load=_load_shot, sniff=lambda text: f'"{FORMAT_TAG}"' in text or text.startswith("t_s,north_m"))
+#: this module's formats, assembled by :mod:`studykit.io._registry`
+FORMATS = (
+    FormatSpec("trajectory", (".json", ".csv"), "studykit trajectory (CSV per stage + JSON sidecar); loads its shot",
+        load=_load_shot,
+        sniff=lambda text: f'"{FORMAT_TAG}"' in text or text.startswith("t_s,north_m")),
+)

@@ -25,7 +25,7 @@ from lxml import etree
 from ..errors import FormatError
 from ..shot import GeoOrigin
 from ._common import ImportOptions, View, atomic_write_bytes, build_shot, fail, finite, warn
-from ._registry import register
+from ._format import FormatSpec
 from ._xml import child, children, parse_xml, text_of
 
 __all__ = ["WPML_NS", "write_wpml", "load_wpml"]
@@ -225,5 +225,9 @@ def load_wpml(path: Path, opts: ImportOptions) -> list:
     return [build_shot(views, opts, path=path, origin=origin, shot_id=path.stem, metadata={"source_format": "wpml"})]
 
 
-register("wpml", (".kmz",), "DJI WPML mission (KMZ with wpmz/template.kml and wpmz/waylines.wpml)",
-         load=load_wpml, export=write_wpml)
+#: this module's formats, assembled by :mod:`studykit.io._registry`
+FORMATS = (
+    FormatSpec("wpml", (".kmz",), "DJI WPML mission (KMZ with wpmz/template.kml and wpmz/waylines.wpml)",
+        load=load_wpml,
+        export=write_wpml),
+)

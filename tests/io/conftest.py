@@ -12,13 +12,46 @@ from studykit import model
 from studykit.shot import GeoOrigin, Keyframe, Shot, Trajectory
 
 REAL = Path(__file__).resolve().parents[2] / ".." / "shared" / "real-inputs"
+#: the real files whose licences allow shipping them (tests/data/real-inputs/SOURCES.md)
+SHIPPED = Path(__file__).resolve().parents[1] / "data" / "real-inputs"
+#: why the others are not shipped: the skip reason a clone without shared/ prints (pytest -ra)
+NOT_SHIPPED = {
+    "google_earth/Touring.Complete_Demo.kml": "Google's kml-samples carry no licence",
+    "google_earth/golden-gate.kml": "Google's kml-samples carry no licence",
+    "google_earth/sample_tour.kml": "Google's kml-samples carry no licence",
+    "google_earth/fiumicino-5.json": "its repository states no licence",
+    "google_earth/furuhashi-zoomin-2020.esp": "its repository states no licence",
+    "drone_missions/copter_mission.txt": "GPL-3.0, kept out of this MIT repository",
+}
 
 
 @pytest.fixture(scope="session")
 def real_inputs() -> Path:
+    """The whole shared/real-inputs folder (for the tests about the set itself)."""
     if not REAL.is_dir():
         pytest.skip(f"real input files not found at {REAL} (the shared/ folder beside the repository)")
     return REAL.resolve()
+
+
+@pytest.fixture(scope="session")
+def shipped_inputs() -> tuple[Path, dict[str, str]]:
+    """``(folder of the shipped copies, {file not shipped: why})``."""
+    return SHIPPED, NOT_SHIPPED
+
+
+@pytest.fixture(scope="session")
+def real_file():
+    """``real_file("drone_missions/waypoints.csv")``: the shipped copy, else the one in
+    shared/, else a skip that says why the file is not shipped."""
+
+    def get(relative: str) -> Path:
+        for folder in (SHIPPED, REAL):
+            if (folder / relative).is_file():
+                return (folder / relative).resolve()
+        why = NOT_SHIPPED.get(relative, "not listed in tests/data/real-inputs/SOURCES.md")
+        pytest.skip(f"real input {relative} not shipped ({why}); it is read from {REAL} when that exists")
+
+    return get
 
 
 ZURICH = GeoOrigin(47.3769, 8.5417, 408.0)

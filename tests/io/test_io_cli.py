@@ -22,11 +22,14 @@ def test_formats(capsys):
     assert "litchi" in out and "load+export" in out and ".waypoints" in out
 
 
-def test_show_and_export(tmp_path, capsys, trajectory, real_inputs):
+def test_show(capsys, real_file):
     with pytest.warns(Warning):
-        assert run(["io", "show", str(real_inputs / "drone_missions" / "copter_mission.txt")]) == 0
+        assert run(["io", "show", str(real_file("drone_missions/copter_mission.txt"))]) == 0
     out = capsys.readouterr().out
     assert "7 keyframes" in out and "up    20.00" in out
+
+
+def test_export(tmp_path, capsys, trajectory):
     csv_path, _ = save_trajectory(trajectory, tmp_path / "plan")
     assert run(["io", "export", str(csv_path), str(tmp_path / "m.plan"), "--position-tolerance", "0.2"]) == 0
     assert "qgc-plan" in capsys.readouterr().out

@@ -30,8 +30,8 @@ def deg(x):
     return math.degrees(x)
 
 
-def test_touring_demo_tour(real_inputs):
-    path = real_inputs / "google_earth" / "Touring.Complete_Demo.kml"
+def test_touring_demo_tour(real_file):
+    path = real_file("google_earth/Touring.Complete_Demo.kml")
     with pytest.warns(StudykitWarning, match="flat ground"):
         shot = load_shot(path)
     assert shot.shot_id == "Play me!"
@@ -65,8 +65,8 @@ def test_touring_demo_tour(real_inputs):
     assert [c.name for c in cands] == ["New Zealand's Southern Alps", "The End"]
 
 
-def test_golden_gate_views_need_clamp_and_drop(real_inputs):
-    path = real_inputs / "google_earth" / "golden-gate.kml"
+def test_golden_gate_views_need_clamp_and_drop(real_file):
+    path = real_file("google_earth/golden-gate.kml")
     with pytest.warns(StudykitWarning), pytest.raises(ShotError, match=r"golden-gate.kml:38 .*33.45\d° .*pitch='clamp'"):
         load_shot(path)
     with pytest.warns(StudykitWarning) as rec:
@@ -88,14 +88,14 @@ def test_golden_gate_views_need_clamp_and_drop(real_inputs):
     assert max(deg(k.pitch) for k in shot.keyframes) == pytest.approx(30.0)
 
 
-def test_sample_tour_has_one_view(real_inputs):
-    path = real_inputs / "google_earth" / "sample_tour.kml"
+def test_sample_tour_has_one_view(real_file):
+    path = real_file("google_earth/sample_tour.kml")
     with pytest.warns(StudykitWarning), pytest.raises(FormatError, match=r"sample_tour.kml: shot 'Example Tour' \(first view: .*sample_tour.kml:35 <LookAt>\) has 1 camera view"):
         load_shot(path)
 
 
-def test_earth_studio_tracking_export(real_inputs):
-    path = real_inputs / "google_earth" / "fiumicino-5.json"
+def test_earth_studio_tracking_export(real_file):
+    path = real_file("google_earth/fiumicino-5.json")
     with pytest.warns(StudykitWarning, match="numFrames is 96 but the file has 97 cameraFrames"):
         shot = load_shot(path)
     assert len(shot.keyframes) == 97
@@ -116,16 +116,16 @@ def test_earth_studio_tracking_export(real_inputs):
     assert len(cands) == 7 and cands[0].name == "Track Point 1"
 
 
-def test_earth_studio_tracking_frame_step(real_inputs):
-    path = real_inputs / "google_earth" / "fiumicino-5.json"
+def test_earth_studio_tracking_frame_step(real_file):
+    path = real_file("google_earth/fiumicino-5.json")
     with pytest.warns(StudykitWarning):
         shot = load_shot(path, frame_step=10)
     assert len(shot.keyframes) == 11  # frames 0, 10, ..., 90 and the last, 96
     assert shot.metadata["keyframe_times_s"][-1] == pytest.approx(4.0)
 
 
-def test_earth_studio_project(real_inputs):
-    path = real_inputs / "google_earth" / "furuhashi-zoomin-2020.esp"
+def test_earth_studio_project(real_file):
+    path = real_file("google_earth/furuhashi-zoomin-2020.esp")
     with pytest.warns(StudykitWarning) as rec:
         shot = load_shot(path)
     messages = " | ".join(str(w.message) for w in rec)
@@ -149,8 +149,8 @@ def test_earth_studio_project(real_inputs):
     assert shot.metadata["poi_influence"] == [0.0, 1.0]
 
 
-def test_litchi_full_header(real_inputs):
-    path = real_inputs / "drone_missions" / "waypoints.csv"
+def test_litchi_full_header(real_file):
+    path = real_file("drone_missions/waypoints.csv")
     with pytest.warns(StudykitWarning) as rec:
         shot = load_shot(path)
     messages = " | ".join(str(w.message) for w in rec)
@@ -165,8 +165,8 @@ def test_litchi_full_header(real_inputs):
     assert shot.metadata["speed_m_s"][0] == 15.0
 
 
-def test_litchi_spaces_and_header_typo(real_inputs):
-    path = real_inputs / "drone_missions" / "LitchiMissionTest.csv"
+def test_litchi_spaces_and_header_typo(real_file):
+    path = real_file("drone_missions/LitchiMissionTest.csv")
     with pytest.warns(StudykitWarning) as rec:
         shot = load_shot(path)
     assert any("repeats column name(s) {'actionparam9': [25, 26]}" in str(w.message) for w in rec)
@@ -179,8 +179,8 @@ def test_litchi_spaces_and_header_typo(real_inputs):
     assert deg(shot.keyframes[-1].pitch) == pytest.approx(-90.0, abs=0.001)
 
 
-def test_qgc_plan_ardupilot(real_inputs):
-    path = real_inputs / "drone_missions" / "ArduPilotSITL-ArduCopter.plan"
+def test_qgc_plan_ardupilot(real_file):
+    path = real_file("drone_missions/ArduPilotSITL-ArduCopter.plan")
     with pytest.warns(StudykitWarning) as rec:
         shot = load_shot(path)
     messages = " | ".join(str(w.message) for w in rec)
@@ -203,11 +203,12 @@ def test_qgc_plan_ardupilot(real_inputs):
     np.testing.assert_allclose(k.target.center, roi, atol=1e-3)
     np.testing.assert_allclose(forward(k.yaw, k.pitch), (roi - k.position) / np.linalg.norm(roi - k.position), atol=1e-9)
     assert all(kf.target is not None for kf in shot.keyframes[3:])
-    assert shot.metadata["speed_m_s"][:3] == [15, 15, 10.0]  # cruiseSpeed, then DO_CHANGE_SPEED 10
+    # hoverSpeed 5 (vehicleType 2, a quadrotor; cruiseSpeed 15 is for fixed wings), then DO_CHANGE_SPEED 10
+    assert shot.metadata["speed_m_s"][:3] == [5, 5, 10.0]
 
 
-def test_qgc_wpl_copter_mission(real_inputs):
-    path = real_inputs / "drone_missions" / "copter_mission.txt"
+def test_qgc_wpl_copter_mission(real_file):
+    path = real_file("drone_missions/copter_mission.txt")
     with pytest.warns(StudykitWarning, match=r"CONDITION_DISTANCE \(114\).*CONDITION_CHANGE_ALT \(113\).*DO_JUMP \(177\).*NAV_RETURN_TO_LAUNCH \(20\)"):
         shot = load_shot(path)
     home = GeoOrigin(-35.362881, 149.165222, 582.0)  # item 0
@@ -229,7 +230,20 @@ def test_every_real_file_is_covered(real_inputs):
     assert found == covered
 
 
-def test_load_shots_returns_every_group(real_inputs):
+def test_load_shots_returns_every_group(real_file):
     with pytest.warns(StudykitWarning):
-        shots = load_shots(real_inputs / "google_earth" / "Touring.Complete_Demo.kml")
+        shots = load_shots(real_file("google_earth/Touring.Complete_Demo.kml"))
     assert [s.shot_id for s in shots] == ["Play me!"]
+
+
+def test_shipped_copies_are_the_originals(real_inputs, shipped_inputs):
+    """tests/data/real-inputs holds byte-identical copies (its SOURCES.md names their origin)."""
+    SHIPPED, NOT_SHIPPED = shipped_inputs
+    shipped = sorted(p.relative_to(SHIPPED).as_posix() for p in SHIPPED.rglob("*") if p.is_file() and p.name != "SOURCES.md")
+    assert shipped, "no real input shipped"
+    for rel in shipped:
+        assert (SHIPPED / rel).read_bytes() == (real_inputs / rel).read_bytes(), rel
+        assert rel not in NOT_SHIPPED, rel
+    sources = (SHIPPED / "SOURCES.md").read_text(encoding="utf-8")
+    assert all(rel in sources for rel in shipped)
+

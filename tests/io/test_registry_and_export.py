@@ -143,10 +143,35 @@ def test_xml_entities_are_not_expanded(tmp_path):
     assert "exploded" not in str(err.value)
 
 
-def test_bom_is_accepted(tmp_path, real_inputs):
-    src = real_inputs / "google_earth" / "Touring.Complete_Demo.kml"
+def test_real_kml_starts_with_a_bom(real_file):
+    src = real_file("google_earth/Touring.Complete_Demo.kml")
     assert src.read_bytes().startswith(b"\xef\xbb\xbf")  # the real file's quirk that the importer handles
+
+
+def test_bom_is_accepted(tmp_path, real_file):
     path = tmp_path / "bom.csv"
-    path.write_bytes(b"\xef\xbb\xbf" + (real_inputs / "drone_missions" / "waypoints.csv").read_bytes())
+    path.write_bytes(b"\xef\xbb\xbf" + (real_file("drone_missions/waypoints.csv")).read_bytes())
     with pytest.warns(Warning):
         assert len(load_shot(path).keyframes) == 52
+
+
+def test_registry_is_one_way():
+    """Issue 15: the format modules only expose FORMATS; the registry imports them, never the
+    other way round (no module of studykit.io but the registry's users imports _registry)."""
+    import ast
+    import importlib
+    from pathlib import Path
+
+    from studykit.io import _registry
+    from studykit.io._format import FormatSpec
+
+    folder = Path(_registry.__file__).parent
+    for name in _registry.FORMAT_MODULES:
+        tree = ast.parse((folder / f"{name}.py").read_text(encoding="utf-8"))
+        imported = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
+        imported |= {a.name for node in ast.walk(tree) if isinstance(node, ast.Import) for a in node.names}
+        assert not any(m and m.endswith("_registry") for m in imported), name
+        specs = importlib.import_module(f"studykit.io.{name}").FORMATS
+        assert specs and all(isinstance(s, FormatSpec) for s in specs), name
+    listed = [f.name for f in formats()]
+    assert listed == [s.name for m in _registry.FORMAT_MODULES for s in importlib.import_module(f"studykit.io.{m}").FORMATS]
