@@ -18,7 +18,7 @@ __all__ = ["register", "main"]
 
 
 def _build(args: argparse.Namespace) -> int:
-    from .definition import build_survey
+    from .build import build_survey
 
     definition = build_survey(
         args.selection,
@@ -38,7 +38,7 @@ def _build(args: argparse.Namespace) -> int:
 def _serve(args: argparse.Namespace) -> int:
     import uvicorn
 
-    from .app import app_from_files
+    from .web import app_from_files
 
     db = Path(args.db) if args.db else Path(args.definition).with_suffix(".sqlite")
     app = app_from_files(args.definition, db, synchronous=args.synchronous)

@@ -16,7 +16,8 @@ import numpy as np
 
 from studykit.errors import SurveyError
 
-from .definition import QUESTIONNAIRES, StudyDefinition, build_survey, clip_path, item_id_for, target_path
+from .build import build_survey
+from .definition import QUESTIONNAIRES, StudyDefinition, clip_path, item_id_for, target_path
 
 __all__ = ["placeholder_selection", "write_placeholder_media", "placeholder_study"]
 

@@ -13,6 +13,9 @@ every participant's screen from two numbers.
   says "randomly assigned").
 - ``item_order(seed, item_ids)`` gives the participant's item order when the definition asks
   for shuffled items.
+- ``item_url_id(study_seed, item_id)`` is the opaque id of an item in participants' URLs:
+  item ids name the baseline (``lookat-01``), which a participant must not see; the export
+  keeps the real item id.
 
 All three hash with SHA-256 rather than a PRNG so that the result does not depend on the
 Python or NumPy version (``random.shuffle``'s algorithm is not guaranteed stable).
@@ -25,7 +28,7 @@ from collections.abc import Sequence
 
 from studykit.errors import SurveyError
 
-__all__ = ["SEED_BITS", "participant_seed", "placement", "item_order"]
+__all__ = ["SEED_BITS", "participant_seed", "placement", "item_order", "item_url_id"]
 
 #: Seeds fit in a signed 64-bit SQLite INTEGER and a pandas Int64 column.
 SEED_BITS = 63
@@ -71,3 +74,16 @@ def item_order(seed: int, item_ids: Sequence[str], shuffle: bool = True) -> list
     if not shuffle:
         return ids
     return sorted(ids, key=lambda item: (_hash_int("order", seed, item), item))
+
+
+def item_url_id(study_seed: int, item_id: str) -> str:
+    """The opaque id (16 lower-case hex digits) of item ``item_id`` in participants' URLs.
+
+    Derived from the study seed (which participants never see), so it is stable across
+    restarts and reproducible from the definition, but says nothing about the comparison.
+    """
+    _check_seed(study_seed, "study_seed")
+    if not isinstance(item_id, str) or not item_id:
+        raise SurveyError(f"item id must be a non-empty string, got {item_id!r}")
+    text = "\x1f".join(("item-url", str(study_seed), item_id)).encode("utf-8")
+    return hashlib.sha256(text).hexdigest()[:16]

@@ -27,14 +27,15 @@ import threading
 from collections.abc import Sequence
 from pathlib import Path
 
-from studykit.analysis.responses import COLUMNS as RESPONSE_COLUMNS
 from studykit.errors import SurveyError
 
-__all__ = ["EXPORT_COLUMNS", "utc_now", "Participant", "AnswerResult", "ResponseStore", "export_rows"]
+__all__ = ["BALANCE_WINDOW_S", "utc_now", "Participant", "AnswerResult", "ResponseStore", "export_rows"]
 
-#: The long-format columns the analysis reads (``survey/responses-schema.md``): the analysis
-#: owns this contract, so the export takes it from there rather than keeping a copy.
-EXPORT_COLUMNS = RESPONSE_COLUMNS
+#: A participant without any answer counts for the questionnaire balancing only this long
+#: after sign-up (s): long enough for someone still reading the consent page or the first
+#: videos, short enough that sign-ups which never answered (a closed tab, a retry after a
+#: crash during sign-up, a bot) stop skewing the balance.
+BALANCE_WINDOW_S = 30 * 60
 
 
 _SCHEMA = """
@@ -119,7 +120,7 @@ class _Writer:
     then hands the results to the callers. So every answer is committed before it is
     acknowledged, but one fsync covers all answers that arrived during the previous commit:
     throughput grows with load instead of queueing on a lock (measured in
-    ``studykit.bench.survey``). A job that fails rolls back its savepoint only.
+    ``benchmarks.survey``). A job that fails rolls back its savepoint only.
     """
 
     _STOP = object()
@@ -214,12 +215,33 @@ class _Writer:
                 future.set_exception(value)
 
 
-def _insert_participant(con, token, questionnaire, seed, now, demographics=None) -> None:
+def _seconds_before(now: str, seconds: float) -> str:
+    """``now`` (text of :func:`utc_now`) minus ``seconds``, in the same text format."""
+    then = _dt.datetime.strptime(now, "%Y-%m-%dT%H:%M:%S.%fZ") - _dt.timedelta(seconds=seconds)
+    return then.strftime("%Y-%m-%dT%H:%M:%S.%fZ")
+
+
+def _balance_counts(con, now: str) -> dict[str, int]:
+    """Participants per questionnaire that count for the balancing: those who answered at
+    least one item, and those who signed up within :data:`BALANCE_WINDOW_S`."""
+    rows = con.execute(
+        "SELECT questionnaire, count(*) FROM participants p WHERE p.created_at >= ? "
+        "OR EXISTS (SELECT 1 FROM answers a WHERE a.participant = p.token) GROUP BY questionnaire",
+        (_seconds_before(now, BALANCE_WINDOW_S),),
+    ).fetchall()
+    return {q: int(n) for q, n in rows}
+
+
+def _insert_participant(con, token, questionnaire, seed, now, demographics=None, max_participants=None) -> bool:
+    if max_participants is not None:
+        (n,) = con.execute("SELECT count(*) FROM participants").fetchone()
+        if n >= max_participants:
+            return False
     if isinstance(questionnaire, str):
         chosen = questionnaire
     else:
         candidates = list(questionnaire)
-        counts = dict(con.execute("SELECT questionnaire, count(*) FROM participants GROUP BY questionnaire").fetchall())
+        counts = _balance_counts(con, now)
         chosen = min(candidates, key=lambda q: (counts.get(q, 0), candidates.index(q)))
     age, gender, experience = demographics if demographics is not None else (None, None, None)
     con.execute(
@@ -227,13 +249,18 @@ def _insert_participant(con, token, questionnaire, seed, now, demographics=None)
         "demographics_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
         (token, chosen, int(seed), now, age, gender, experience, now if demographics is not None else None),
     )
+    return True
 
 
-def _update_demographics(con, token, age, gender, experience, now) -> None:
-    con.execute(
-        "UPDATE participants SET age = ?, gender = ?, experience = ?, demographics_at = ? WHERE token = ?",
-        (age, gender, experience, now, token),
+def _update_demographics(con, token, age, gender, experience, now) -> bool:
+    # Final once the first answer is stored: every exported row of the participant carries
+    # the demographics, so a later change would rewrite answers already given.
+    cur = con.execute(
+        "UPDATE participants SET age = ?, gender = ?, experience = ?, demographics_at = ? WHERE token = ? "
+        "AND NOT EXISTS (SELECT 1 FROM answers WHERE participant = ?)",
+        (age, gender, experience, now, token, token),
     )
+    return cur.rowcount == 1
 
 
 def _insert_view(con, token, item, now) -> str:
@@ -341,19 +368,24 @@ class ResponseStore:
     # ------------------------------------------------------------------ participants
 
     def create_participant(self, token: str, questionnaire: str | Sequence[str], seed_for, now: str | None = None,
-                           demographics: tuple[int, str, str] | None = None) -> Participant:
-        """Insert a participant; ``questionnaire`` is an id or, to balance, the candidate ids
-        (the one with the fewest participants is taken, ties in the given order).
-        ``seed_for(token)`` gives the placement seed; ``demographics`` is
-        ``(age, gender, experience)`` if already known."""
-        self._write(_insert_participant, token, questionnaire, seed_for(token), now or utc_now(), demographics)
-        return self._created(token)
+                           demographics: tuple[int, str, str] | None = None,
+                           max_participants: int | None = None) -> Participant | None:
+        """Insert a participant in one transaction; ``questionnaire`` is an id or, to
+        balance, the candidate ids (the one with the fewest participants that count, see
+        :func:`_balance_counts`, is taken; ties in the given order). ``seed_for(token)``
+        gives the placement seed; ``demographics`` is ``(age, gender, experience)`` if
+        already known. None when the database already holds ``max_participants``."""
+        inserted = self._write(_insert_participant, token, questionnaire, seed_for(token), now or utc_now(),
+                               demographics, max_participants)
+        return self._created(token) if inserted else None
 
     async def acreate_participant(self, token: str, questionnaire: str | Sequence[str], seed_for,
-                                  now: str | None = None, demographics: tuple[int, str, str] | None = None) -> Participant:
+                                  now: str | None = None, demographics: tuple[int, str, str] | None = None,
+                                  max_participants: int | None = None) -> Participant | None:
         """:meth:`create_participant` for an event loop."""
-        await self._awrite(_insert_participant, token, questionnaire, seed_for(token), now or utc_now(), demographics)
-        return self._created(token)
+        inserted = await self._awrite(_insert_participant, token, questionnaire, seed_for(token), now or utc_now(),
+                                      demographics, max_participants)
+        return self._created(token) if inserted else None
 
     def _created(self, token: str) -> Participant:
         participant = self.participant(token)
@@ -365,18 +397,33 @@ class ResponseStore:
         row = self._connection().execute("SELECT * FROM participants WHERE token = ?", (token,)).fetchone()
         return None if row is None else Participant(**dict(row))
 
-    def set_demographics(self, token: str, age: int, gender: str, experience: str, now: str | None = None) -> None:
-        self._write(_update_demographics, token, age, gender, experience, now or utc_now())
+    def set_demographics(self, token: str, age: int, gender: str, experience: str, now: str | None = None) -> bool:
+        """Store the demographics; False (nothing changed) once the participant answered an item."""
+        return self._write(_update_demographics, token, age, gender, experience, now or utc_now())
+
+    async def aset_demographics(self, token: str, age: int, gender: str, experience: str,
+                                now: str | None = None) -> bool:
+        """:meth:`set_demographics` for an event loop."""
+        return await self._awrite(_update_demographics, token, age, gender, experience, now or utc_now())
 
     def participant_counts(self) -> dict[str, int]:
+        """Every participant per questionnaire (also those who never answered)."""
         rows = self._connection().execute("SELECT questionnaire, count(*) FROM participants GROUP BY questionnaire")
         return {q: n for q, n in rows.fetchall()}
+
+    def balance_counts(self, now: str | None = None) -> dict[str, int]:
+        """The participants per questionnaire that the balancing counts (see :func:`_balance_counts`)."""
+        return _balance_counts(self._connection(), now or utc_now())
 
     # ------------------------------------------------------------------ items and answers
 
     def record_view(self, token: str, item: str, now: str | None = None) -> str:
         """Record when ``item`` was first shown to ``token``; returns that time."""
         return self._write(_insert_view, token, item, now or utc_now())
+
+    async def arecord_view(self, token: str, item: str, now: str | None = None) -> str:
+        """:meth:`record_view` for an event loop."""
+        return await self._awrite(_insert_view, token, item, now or utc_now())
 
     def record_answer(self, participant: Participant, item: str, shot_id: str, left_method: str, right_method: str,
                       answer: int, now: str | None = None, n_items: int | None = None) -> tuple[AnswerResult, int]:
@@ -407,7 +454,7 @@ class ResponseStore:
 
 def export_rows(path: str | os.PathLike[str], busy_timeout_s: float = 30.0) -> list[sqlite3.Row]:
     """Every answer in the database at ``path`` joined with its participant's demographics,
-    columns :data:`EXPORT_COLUMNS`, ordered by questionnaire, participant, answer time, item.
+    columns :data:`studykit.study.export.EXPORT_COLUMNS`, ordered by questionnaire, participant, answer time, item.
 
     Opens the file read-only (a missing file is an error, never silently created).
     """

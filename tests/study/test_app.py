@@ -41,6 +41,11 @@ def api_participant(client, **extra):
     return r.json()
 
 
+def real_id(client, url_id: str) -> str:
+    """The definition's item id of an item's opaque URL id."""
+    return client.app.state.survey.url_ids()[url_id]
+
+
 def export(client) -> list[dict[str, str]]:
     r = client.get("/admin/export.csv", headers=AUTH)
     assert r.status_code == 200, r.text
@@ -62,9 +67,10 @@ def test_full_html_flow_records_the_sides_shown(client, definition):
         assert f"Video pair {n} of 4" in page.text
         for label in definition.questionnaires[0].answer_labels:
             assert label in page.text
-        assert "ours" not in page.text and "lookat-intent" not in page.text  # blinded
+        # blinded: no method, no baseline, no item id (it names the baseline) in the page
+        assert not re.search(r"ours|lookat|\bang\b|ang-0", page.text), page.text
         item = location.rsplit("/", 1)[1]
-        given_answers[item] = n
+        given_answers[real_id(client, item)] = n
         r = client.post(location, data={"answer": str(n)}, follow_redirects=False)
         assert r.status_code == 303
         location = r.headers["location"]
@@ -91,7 +97,10 @@ def test_clips_are_served_per_side_without_naming_the_method(client, definition)
     assert row["status"] == "recorded"
     rows = export(client)
     left_method = rows[0]["left_method"]
-    item = definition.questionnaire("AESTHETICS").item(item_id)
+    item = definition.questionnaire("AESTHETICS").item(rows[0]["item"])
+    assert rows[0]["item"] == real_id(client, item_id)  # the export keeps the real item id
+    redirect = client.get(f"/p/{token}/clip/{item_id}/left", follow_redirects=False)
+    assert redirect.status_code == 307 and re.fullmatch(r"/media/[0-9a-f]{24}\.mp4", redirect.headers["location"])
     left = client.get(f"/p/{token}/clip/{item_id}/left")
     assert left.status_code == 200 and left.headers["content-type"] == "video/mp4"
     assert left.content == definition.media_file(item.clips[left_method]).read_bytes()
@@ -113,7 +122,7 @@ def test_resubmission_is_idempotent_and_first_answer_wins(client):
     html = client.post(f"/p/{token}/item/{item}", data={"answer": "2"}, follow_redirects=False)
     assert html.status_code == 303
     rows = export(client)
-    assert [(r["item"], r["answer"]) for r in rows] == [(item, "2")]
+    assert [(r["item"], r["answer"]) for r in rows] == [(real_id(client, item), "2")]
 
 
 def test_questionnaires_are_balanced(client):
@@ -312,7 +321,7 @@ _bodies = st.one_of(
 @given(
     body=_bodies,
     content_type=st.sampled_from(["application/json", "text/plain", "application/x-www-form-urlencoded", ""]),
-    item=st.one_of(st.sampled_from(["ang-01", "lookat-02"]), st.text(min_size=1, max_size=30)),
+    item=st.one_of(st.sampled_from(["ang-01", "lookat-02", "first"]), st.text(min_size=1, max_size=30)),
     own_token=st.booleans(),
     html=st.booleans(),
 )
@@ -320,6 +329,8 @@ def test_fuzz_answer_endpoint_never_5xx(client, body, content_type, item, own_to
     if not hasattr(client, "fuzz_token"):
         client.fuzz_token = api_participant(client)["token"]
     token = client.fuzz_token if own_token else "Z" * 24
+    if item == "first":
+        item = client.get(f"/api/p/{client.fuzz_token}").json()["items"][0]["id"]
     from urllib.parse import quote
 
     path = f"/p/{token}/item/{quote(item, safe='')}" if html else f"/api/p/{token}/answers/{quote(item, safe='')}"
@@ -361,7 +372,7 @@ def test_group_commit_keeps_every_concurrent_answer(definition, tmp_path):
     """Answers from many threads at once: each committed, none lost or merged."""
     import concurrent.futures
 
-    from studykit.study.app import Survey
+    from studykit.study.web import Survey
 
     store = ResponseStore(tmp_path / "g.sqlite", definition.digest)
     survey = Survey(definition, store)

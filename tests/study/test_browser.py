@@ -11,8 +11,8 @@ from pathlib import Path
 import httpx
 import pytest
 
-from studykit.bench.survey import ServerProcess, free_port
-from studykit.study import load_definition, participant_seed, placement
+from benchmarks.survey import ServerProcess, free_port
+from studykit.study import item_url_id, load_definition, participant_seed, placement
 from studykit.study.placeholder import placeholder_study
 
 from .conftest import ADMIN
@@ -27,6 +27,7 @@ SHOTS = Path(os.environ.get("STUDYKIT_SCREENSHOTS", "/tmp/studykit-survey-screen
 
 pytestmark = [
     pytest.mark.browser,
+    pytest.mark.slow,
     pytest.mark.skipif(not (os.path.exists(CHROMIUM) or shutil.which("chromium")),
                        reason="Debian's chromium is not installed (apt-get install chromium); `make test` installs it"),
 ]
@@ -104,12 +105,14 @@ def test_phone_participant_completes_and_export_has_the_right_sides(server, brow
 
     r = httpx.get(server.url + "/admin/export.csv", headers={"authorization": f"Bearer {ADMIN}"})
     rows = [row for row in csv.DictReader(io.StringIO(r.text)) if row["participant"] == token]
-    assert {row["item"]: int(row["answer"]) for row in rows} == chosen
+    # the export names the real item ids; the pages only the opaque ones
+    assert {item_url_id(definition.study_seed, row["item"]): int(row["answer"]) for row in rows} == chosen
     for row in rows:
         item = questionnaire.item(row["item"])
         assert int(row["placement_seed"]) == seed
         assert (row["left_method"], row["right_method"]) == placement(seed, item.id, "ours", item.baseline)
-        assert served_left[item.id] == definition.media_file(item.clips[row["left_method"]]).read_bytes()
+        served = served_left[item_url_id(definition.study_seed, item.id)]
+        assert served == definition.media_file(item.clips[row["left_method"]]).read_bytes()
         assert (row["age"], row["gender"], row["experience"]) == ("23", "<b>agender</b>", "hobby")
 
 
@@ -129,7 +132,32 @@ def test_desktop_layout_puts_the_videos_side_by_side(server, browser):
     left, right = _boxes(page)
     assert abs(left["y"] - right["y"]) < 1 and left["x"] + left["width"] <= right["x"]
     assert page.locator(".stack-hint").first.is_hidden()
+    assert page.locator("#play-both").is_visible()  # survey.js added it
     # the clip really plays in this browser (H.264 decodes): its duration becomes known
     page.wait_for_function("document.querySelector('video[data-side=left]').readyState >= 1")
     page.screenshot(path=str(SHOTS / "desktop-item.png"), full_page=True)
+    context.close()
+
+
+@pytest.mark.timeout(60)
+def test_without_javascript_the_flow_works_and_no_dead_button_shows(server, browser):
+    """Progressive enhancement: the forms work without JavaScript, and the "Play both"
+    button (which needs it) is not on the page at all."""
+    context = browser.new_context(java_script_enabled=False, **DESKTOP)
+    page = context.new_page()
+    page.set_default_timeout(10_000)
+    page.goto(server.url + "/")
+    page.get_by_role("checkbox").check()
+    page.get_by_role("button", name="Start").click()
+    page.get_by_label("Age (years)").fill("44")
+    page.get_by_role("radio", name="male", exact=True).check()
+    page.get_by_role("radio", name="I take photos or videos as a hobby").check()
+    page.get_by_role("button", name="Continue").click()
+    page.wait_for_url("**/item/**")
+    assert page.get_by_role("button", name="Play both from the start").count() == 0
+    assert page.locator("video[data-side=left]").is_visible()
+    page.locator("input[name=answer][value='3']").check()
+    page.get_by_role("button", name="Next").click()
+    page.wait_for_url("**/item/**")
+    assert "Video pair 2 of" in page.content()
     context.close()

@@ -8,8 +8,10 @@ import time
 import httpx
 import pytest
 
-from studykit.bench.survey import LoadResult, ServerProcess, free_port, run_load, verify
+from benchmarks.survey import LoadResult, ServerProcess, free_port, run_load, verify
 from studykit.study.placeholder import placeholder_study
+
+pytestmark = pytest.mark.slow  # real server processes, SIGKILL and restart
 
 N_PARTICIPANTS = 30
 N_ITEMS = 4
