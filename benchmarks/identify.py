@@ -1,29 +1,35 @@
-"""Benchmark of target identification (paper §5): which 2D box leads to the right 3D target?
+"""Benchmark of target identification (paper §5) on the boxes people draw (issue 14).
 
-Shots are generated in procedural cities (:func:`studykit.scene.city`, several seeds). Every
-keyframe frames one known landmark (tower, water tower, church, bridge, hill, old tree)
-from a random direction 10–35° above it, at a size of 35–70 % of the image height, with
-the landmark's centre at a random compositional point (centre or a rule-of-thirds
-intersection, ± 0.05); keyframes are kept only when the camera is in free air, at least
-70 % of sampled landmark vertices are unoccluded and the landmark's cylinder is fully inside
-the image. Three ways of choosing each keyframe's 2D box are compared:
+Shots are generated in procedural cities (:func:`studykit.scene.city`) the library's tests and
+tuning never used (seeds 100–103 by default; the earlier benchmark used 0–3). Every keyframe
+frames one known landmark (tower, water tower, church, bridge, hill, old tree) from a random
+direction 10–35° above it, at a size of 35–70 % of the image height, with the landmark's
+centre on a random rule-of-thirds intersection (± 0.05); keyframes are kept only when the
+camera is in free air, at least 70 % of sampled landmark vertices are unoccluded and the
+landmark's cylinder is fully inside the image.
 
-- ``center``: the paper's baseline, the central third of the image;
-- ``saliency``: the salient box (spectral-residual saliency with centre prior, 50 % of the
-  mass) of the rendered keyframe image, without refinement;
-- ``refined``: a simulated user's refinement — the box around the landmark's visible pixels
-  (id buffer), each edge moved by Gaussian noise of ``noise`` × the box size (seeded).
+Each user box is the bounding box of the landmark's *visible* pixels (object-id render,
+:func:`studykit.render.render_ids`), each edge then moved uniformly within ± 10 % of the box
+size (``--jitter``, seeded) — what a person draws around what they see. Optional reference
+boxes (``--boxes center saliency``): the paper's central third, and the salient box of the
+rendered image.
 
-Each is run with both segmentations (``dbscan``: the paper's; ``dbscan+ids``: regrouped by
-the scene's object ids, the default) and both assignment rules (``box``: centre-weighted
-vote of the box's hits, the default; ``paper``: cylinder nearest the centre ray). Metrics per keyframe: *correct* when the assigned cylinder's cluster
-consists mostly of hits on the landmark; *IoU* the exact volume IoU between the fitted
-cylinder and the landmark's true bounding cylinder (``Scene.bounding_cylinder``), 0 when the
-keyframe got no target or a wrong one. Targets (issue 4): refined boxes ≥ 95 % correct and
-median IoU ≥ 0.7.
+Each box set is identified in the scene as it is (``ids``: per-triangle object ids and the
+object table) and in an id-less view of the same mesh (``no-ids``: what a photogrammetry mesh
+gives — no ids, no object kinds, ground found geometrically), with both assignment rules
+(``box``, default; ``paper``: nearest to the centre ray) and each cylinder ``extent``
+(``hits``: the paper's cylinder around the box hits; ``auto``: the whole object with ids, the
+cylinder completed from every keyframe and extra views without; see
+:mod:`studykit.identify.extent`). Ray spacing is the same in both scenes (the city's default).
 
-``python -m benchmarks identify [--shots N] [--seeds ...]`` prints the summary and
-writes ``reports/bench/identify.csv`` (summary) and ``identify_keyframes.csv`` (per keyframe).
+Per keyframe: *IoU* = exact volume IoU between the assigned cylinder and the landmark's true
+bounding cylinder (``Scene.bounding_cylinder``), 0 when the keyframe got no target;
+*correct* = IoU ≥ 0.5 (the assignment found the landmark and its extent). Targets (issue 14):
+visible boxes ≥ 95 % correct with ids, ≥ 90 % without, median IoU ≥ 0.8.
+
+``python -m benchmarks identify [--shots N] [--seeds ...]`` prints the summary and writes
+``reports/bench/identify.csv`` (summary, with wall/CPU time and load) and
+``identify_keyframes.csv`` (per keyframe).
 """
 
 from __future__ import annotations
@@ -31,6 +37,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import os
 import time
 import warnings
 
@@ -38,14 +45,18 @@ import numpy as np
 
 from . import write_csv
 
-__all__ = ["BenchShot", "frame_landmark", "make_shots", "run", "summarise", "table", "main"]
+__all__ = ["BenchShot", "IdlessScene", "frame_landmark", "make_shots", "run", "summarise", "table", "main"]
 
 FOV_Y = math.radians(50.0)
-_POINTS = [(0.0, 0.0), (-1 / 3, 1 / 3), (1 / 3, 1 / 3), (-1 / 3, -1 / 3), (1 / 3, -1 / 3)]
-BOX_METHODS = ("center", "saliency", "refined")
+CENTRE = (0.0, 0.0)
+THIRDS = ((-1 / 3, 1 / 3), (1 / 3, 1 / 3), (-1 / 3, -1 / 3), (1 / 3, -1 / 3))
+SEEDS = (100, 101, 102, 103)
+BOX_METHODS = ("visible", "center", "saliency")
 RULES = ("box", "paper")
-#: segmentation: DBSCAN alone (the paper) or DBSCAN regrouped by the scene's object ids
-SEGMENTS = {"dbscan": False, "dbscan+ids": True}
+EXTENTS = ("hits", "auto")
+SCENES = ("ids", "no-ids")
+#: correct = IoU with the true cylinder at least this (issue 14)
+CORRECT_IOU = 0.5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,6 +68,20 @@ class BenchShot:
     shot: object
     landmarks: tuple[int, ...]
     truth_boxes: tuple[tuple[float, float, float, float], ...]
+
+
+class IdlessScene:
+    """The same mesh without object ids or object table (a photogrammetry mesh's view):
+    ``cast`` reports object id −1 everywhere; ``vertices`` stay for the scene scale."""
+
+    def __init__(self, scene):
+        self._scene = scene
+        self.vertices = scene.vertices
+        self.name = f"{scene.name} (no ids)"
+
+    def cast(self, origins, directions):
+        hits = self._scene.cast(origins, directions)
+        return dataclasses.replace(hits, object_id=np.full(len(hits.distance), -1, dtype=int))
 
 
 def _aim(position, target, screen, fov_y, aspect, iterations: int = 8):
@@ -92,11 +117,12 @@ def _visible_share(scene, position, landmark: int, rng, n: int = 150) -> float:
     return float(np.mean(ok))
 
 
-def frame_landmark(scene, landmark: int, rng, resolution, attempts: int = 40):
-    """A keyframe framing ``landmark`` (see the module docstring) and the screen box around
-    its visible pixels, or None after ``attempts`` rejected random placements."""
+def frame_landmark(scene, landmark: int, rng, resolution, attempts: int = 40, points=(CENTRE, *THIRDS)):
+    """A keyframe framing ``landmark`` with its centre near one of ``points`` (screen
+    coordinates; see the module docstring) and the screen box around its visible pixels, or
+    None after ``attempts`` rejected random placements."""
     from studykit.geometry import forward
-    from studykit.identify import projected_box
+    from studykit.identify import pixel_box_to_screen, projected_box
     from studykit.render import cylinder_box_points, render_ids
     from studykit.shot import Keyframe
 
@@ -112,7 +138,7 @@ def frame_landmark(scene, landmark: int, rng, resolution, attempts: int = 40):
         pos = cyl.center - dist * f
         if not _free_air(scene, pos):
             continue
-        point = _POINTS[rng.integers(len(_POINTS))]
+        point = points[rng.integers(len(points))]
         screen = (point[0] + rng.uniform(-0.05, 0.05), point[1] + rng.uniform(-0.05, 0.05))
         yaw, pitch = _aim(pos, cyl.center, screen, FOV_Y, aspect)
         if not math.radians(-89.0) <= pitch <= math.radians(29.0):
@@ -127,14 +153,12 @@ def frame_landmark(scene, landmark: int, rng, resolution, attempts: int = 40):
         rows, cols = np.nonzero(ids == landmark)
         if len(rows) < 30:
             continue
-        from studykit.identify import pixel_box_to_screen
-
         truth = pixel_box_to_screen(cols.min(), rows.min(), cols.max() - cols.min() + 1, rows.max() - rows.min() + 1, resolution)
         return kf, truth
     return None
 
 
-def make_shots(n_shots: int = 24, seeds=(0, 1, 2, 3), resolution=(320, 180), keyframes: int = 3, seed: int = 7):
+def make_shots(n_shots: int = 24, seeds=SEEDS, resolution=(320, 180), keyframes: int = 3, seed: int = 7, points=THIRDS):
     """``n_shots`` :class:`BenchShot` s spread over the cities of ``seeds``; each shot has
     ``keyframes`` keyframes framing one or two landmarks (deterministic in ``seed``)."""
     from studykit.scene import city
@@ -155,7 +179,7 @@ def make_shots(n_shots: int = 24, seeds=(0, 1, 2, 3), resolution=(320, 180), key
             plan = [int(chosen[0])] * keyframes
         kfs, truths = [], []
         for lm in plan:
-            got = frame_landmark(scene, lm, rng, resolution)
+            got = frame_landmark(scene, lm, rng, resolution, points=points)
             if got is None:
                 break
             kfs.append(got[0])
@@ -169,15 +193,15 @@ def make_shots(n_shots: int = 24, seeds=(0, 1, 2, 3), resolution=(320, 180), key
     return out, scenes
 
 
-def _boxes(bs: BenchShot, scene, method: str, rng, noise: float):
+def _boxes(bs: BenchShot, scene, method: str, rng, jitter: float):
     from studykit.identify import center_box, jitter_box, propose_box
     from studykit.render import render_frame
 
     shot = bs.shot
     if method == "center":
         return [center_box()] * len(shot.keyframes)
-    if method == "refined":
-        return [jitter_box(b, noise, rng) for b in bs.truth_boxes]
+    if method == "visible":
+        return [jitter_box(b, jitter, rng, distribution="uniform") for b in bs.truth_boxes]
     out = []
     for kf in shot.keyframes:
         img = render_frame(scene, kf.position, kf.yaw, kf.pitch, shot.fov_y, shot.resolution)
@@ -185,7 +209,7 @@ def _boxes(bs: BenchShot, scene, method: str, rng, noise: float):
     return out
 
 
-def _evaluate(bs: BenchShot, scene, boxes, method: str, segment: str, split: bool, rule: str) -> list[dict]:
+def _evaluate(bs: BenchShot, scene, view, boxes, spacing: float, labels: dict) -> list[dict]:
     from studykit.errors import IdentifyError
     from studykit.identify import cylinder_iou, identify
 
@@ -194,32 +218,28 @@ def _evaluate(bs: BenchShot, scene, boxes, method: str, segment: str, split: boo
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            res = identify(bs.shot, scene, boxes, assign=rule, object_ids=split, on_missing="warn")
+            res = identify(bs.shot, view, boxes, assign=labels["rule"], extent=labels["extent"], spacing=spacing, on_missing="warn")
         targets = [kf.target for kf in res.shot.keyframes]
-        shares = res.report()["object_share"].tolist()
     except IdentifyError as exc:
         targets = [None] * len(boxes)
-        shares = [math.nan] * len(boxes)
         error = str(exc)
     seconds = time.perf_counter() - t0
     rows = []
     for i, (lm, tgt) in enumerate(zip(bs.landmarks, targets)):
         truth = scene.bounding_cylinder(lm)
-        correct = tgt is not None and tgt.object_id == lm
+        iou = cylinder_iou(tgt, truth) if tgt is not None else 0.0
         rows.append(
             {
                 "shot": bs.shot.shot_id,
                 "city_seed": bs.seed,
                 "keyframe": i,
                 "landmark": scene.object(lm).name,
-                "box_method": method,
-                "segment": segment,
-                "rule": rule,
-                "correct": bool(correct),
-                "iou": cylinder_iou(tgt, truth) if correct else 0.0,
-                "iou_any": cylinder_iou(tgt, truth) if tgt is not None else 0.0,
-                "assigned": scene.object(tgt.object_id).name if tgt is not None and tgt.object_id is not None else "",
-                "object_share": shares[i],
+                **labels,
+                "correct": bool(iou >= CORRECT_IOU),
+                "iou": iou,
+                "object_right": bool(tgt is not None and tgt.object_id == lm),
+                "radius_ratio": tgt.radius / truth.radius if tgt is not None else math.nan,
+                "height_ratio": tgt.height / truth.height if tgt is not None else math.nan,
                 "seconds_per_shot": seconds,
                 "error": error,
             }
@@ -227,40 +247,49 @@ def _evaluate(bs: BenchShot, scene, boxes, method: str, segment: str, split: boo
     return rows
 
 
-def run(n_shots: int = 24, seeds=(0, 1, 2, 3), resolution=(320, 180), noise: float = 0.1, seed: int = 7, progress: bool = True):
+def run(n_shots: int = 24, seeds=SEEDS, resolution=(320, 180), jitter: float = 0.1, seed: int = 7,
+        box_methods=("visible",), rules=RULES, extents=EXTENTS, scenes=SCENES, progress: bool = True):
     """Run the benchmark; returns the per-keyframe table (pandas DataFrame)."""
     import pandas as pd
     from tqdm import tqdm
 
-    shots, scenes = make_shots(n_shots, seeds, resolution, seed=seed)
+    from studykit.identify import default_spacing
+
+    shots, cities = make_shots(n_shots, seeds, resolution, seed=seed)
     rng = np.random.default_rng(seed + 1)
+    views = {s: {"ids": c, "no-ids": IdlessScene(c)} for s, c in cities.items()}
+    spacing = {s: default_spacing(c) for s, c in cities.items()}
     rows = []
-    bar = tqdm(total=len(shots) * len(BOX_METHODS), desc="identify bench", disable=not progress)
+    bar = tqdm(total=len(shots) * len(box_methods), desc="identify bench", disable=not progress)
     for bs in shots:
-        scene = scenes[bs.seed]
-        for method in BOX_METHODS:
-            boxes = _boxes(bs, scene, method, rng, noise)
-            for segment, split in SEGMENTS.items():
-                for rule in RULES:
-                    rows.extend(_evaluate(bs, scene, boxes, method, segment, split, rule))
+        city = cities[bs.seed]
+        for method in box_methods:
+            boxes = _boxes(bs, city, method, rng, jitter)
+            for kind in scenes:
+                for rule in rules:
+                    for extent in extents:
+                        labels = {"boxes": method, "scene": kind, "rule": rule, "extent": extent}
+                        rows.extend(_evaluate(bs, city, views[bs.seed][kind], boxes, spacing[bs.seed], labels))
             bar.update(1)
     bar.close()
     return pd.DataFrame(rows)
 
 
 def summarise(details):
-    """Summary per box method and rule: keyframes, accuracy, median/mean IoU."""
-    g = details.groupby(["box_method", "segment", "rule"], sort=False)
-    out = g.agg(
+    """Summary per box method, scene kind, rule and extent: keyframes, share correct
+    (IoU ≥ 0.5), median/mean IoU, share with the right object."""
+    g = details.groupby(["boxes", "scene", "rule", "extent"], sort=False)
+    return g.agg(
         keyframes=("correct", "size"),
-        accuracy=("correct", "mean"),
+        correct=("correct", "mean"),
         median_iou=("iou", "median"),
         mean_iou=("iou", "mean"),
-        median_iou_correct=("iou", lambda s: float(np.median(s[details.loc[s.index, "correct"]])) if details.loc[s.index, "correct"].any() else math.nan),
+        object_right=("object_right", "mean"),
+        median_radius_ratio=("radius_ratio", "median"),
+        median_height_ratio=("height_ratio", "median"),
         failed_shots=("error", lambda s: int((s != "").sum())),
         seconds_per_shot=("seconds_per_shot", "mean"),
     ).reset_index()
-    return out
 
 
 def table(n_shots: int = 24, **kw):
@@ -272,19 +301,27 @@ def table(n_shots: int = 24, **kw):
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks identify", description=__doc__.split("\n\n")[0])
     parser.add_argument("--shots", type=int, default=24, help="number of shots (default 24)")
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3], help="city seeds")
-    parser.add_argument("--noise", type=float, default=0.1, help="refinement noise, share of the box size")
+    parser.add_argument("--seeds", type=int, nargs="+", default=list(SEEDS), help="city seeds (default 100-103)")
+    parser.add_argument("--jitter", type=float, default=0.1, help="box edge jitter, share of the box size (uniform ±)")
     parser.add_argument("--width", type=int, default=320, help="keyframe image width px (height = 9/16)")
+    parser.add_argument("--boxes", nargs="+", default=["visible"], choices=BOX_METHODS, help="box sets (default visible)")
+    parser.add_argument("--extents", nargs="+", default=list(EXTENTS), help=f"cylinder extents (default {list(EXTENTS)})")
     args = parser.parse_args(argv)
     import pandas as pd
 
     res = (args.width, args.width * 9 // 16)
-    summary, details = table(args.shots, seeds=tuple(args.seeds), resolution=res, noise=args.noise)
-    with pd.option_context("display.width", 160, "display.max_columns", 20):
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    summary, details = table(args.shots, seeds=tuple(args.seeds), resolution=res, jitter=args.jitter,
+                             box_methods=tuple(args.boxes), extents=tuple(args.extents))
+    summary["wall_s_total"] = time.perf_counter() - wall0
+    summary["cpu_s_total"] = time.process_time() - cpu0
+    summary["load_1min"] = os.getloadavg()[0]
+    with pd.option_context("display.width", 200, "display.max_columns", 30):
         print(summary.to_string(index=False, float_format=lambda x: f"{x:.3f}"))
-        print("\nper landmark (refined boxes, dbscan+ids, box rule: the defaults):")
-        sel = details[(details.box_method == "refined") & (details.rule == "box") & (details.segment == "dbscan+ids")]
-        print(sel.groupby("landmark").agg(n=("correct", "size"), accuracy=("correct", "mean"), median_iou=("iou", "median")).to_string(float_format=lambda x: f"{x:.3f}"))
+        print("\nper landmark (visible boxes, box rule, auto extent: the defaults):")
+        sel = details[(details.boxes == "visible") & (details.rule == "box") & (details.extent == details.extent.iloc[-1])]
+        print(sel.groupby(["scene", "landmark"]).agg(n=("correct", "size"), correct=("correct", "mean"),
+                                                     median_iou=("iou", "median")).to_string(float_format=lambda x: f"{x:.3f}"))
     write_csv(summary, "identify")
     write_csv(details, "identify_keyframes")
     return 0

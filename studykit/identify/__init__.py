@@ -8,8 +8,10 @@ to the 3D bounding cylinder of the target each keyframe frames.
 3. :func:`cast_boxes` — rays through each box into the scene → one point cloud;
 4. :func:`cluster_hits` — ground removed, DBSCAN;
 5. :func:`fit_cylinder` — vertical cylinder per cluster (radius = half the spread);
-6. :func:`identify` / :func:`identify_targets` — each keyframe gets the cylinder nearest its
-   ray; :meth:`Identification.report` tabulates what happened.
+6. :func:`identify` / :func:`identify_targets` — each keyframe gets the cluster its box
+   shows (or the one nearest its centre ray, the paper's rule), with the cylinder of the
+   whole object (:func:`object_cylinder`, object ids) or completed from more views
+   (:func:`complete_cylinder`, no ids); :meth:`Identification.report` tabulates what happened.
 
 Heavy libraries (open3d, cv2, torch) are imported on first use.
 """
@@ -18,6 +20,7 @@ from __future__ import annotations
 
 from .boxes import (
     FULL_SCREEN,
+    JITTER_DISTRIBUTIONS,
     box_area,
     center_box,
     check_box,
@@ -29,6 +32,7 @@ from .boxes import (
 )
 from .cluster import GROUND_KINDS, cluster_hits, dbscan_parameters, ground_mask, group_by_object, object_kinds
 from .cylinder import FIT_METHODS, cylinder_iou, cylinder_volume, farthest_pair_xz, fit_cylinder
+from .extent import EXTENTS, complete_cylinder, object_cylinder
 from .pipeline import ASSIGN_RULES, Candidate, Identification, identify, identify_targets, ray_cylinder_distance
 from .raycast import BoxHits, box_rays, cast_boxes, default_spacing, scene_scale
 from .saliency import SALIENCY_MODELS, center_bias_log_density, propose_box, saliency_map, salient_box
@@ -36,9 +40,11 @@ from .widget import BoxRefiner, refine_shot_widgets, refine_widget
 
 __all__ = [
     "ASSIGN_RULES",
+    "EXTENTS",
     "FIT_METHODS",
     "FULL_SCREEN",
     "GROUND_KINDS",
+    "JITTER_DISTRIBUTIONS",
     "SALIENCY_MODELS",
     "BoxHits",
     "BoxRefiner",
@@ -51,6 +57,7 @@ __all__ = [
     "center_box",
     "check_box",
     "cluster_hits",
+    "complete_cylinder",
     "cylinder_iou",
     "cylinder_volume",
     "dbscan_parameters",
@@ -62,6 +69,7 @@ __all__ = [
     "identify",
     "identify_targets",
     "jitter_box",
+    "object_cylinder",
     "object_kinds",
     "pixel_box_to_screen",
     "projected_box",

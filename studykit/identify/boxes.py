@@ -27,6 +27,7 @@ __all__ = [
     "screen_box_to_pixel",
     "projected_box",
     "jitter_box",
+    "JITTER_DISTRIBUTIONS",
     "box_area",
 ]
 
@@ -131,14 +132,26 @@ def projected_box(points, keyframe: Keyframe, fov_y: float, aspect: float) -> tu
     return box
 
 
-def jitter_box(box, noise: float, rng: np.random.Generator) -> tuple[float, float, float, float]:
-    """Simulated user refinement: each edge moved by Gaussian noise with standard deviation
-    ``noise`` × the box's size along that axis, then clipped to the screen. The result keeps
-    at least a tenth of each original side so the box never collapses."""
+JITTER_DISTRIBUTIONS = ("gauss", "uniform")
+
+
+def jitter_box(
+    box, noise: float, rng: np.random.Generator, distribution: str = "gauss"
+) -> tuple[float, float, float, float]:
+    """Simulated user refinement: each edge moved by ``noise`` × the box's size along that
+    axis — Gaussian noise with that standard deviation (``"gauss"``) or uniform within ±
+    that (``"uniform"``, "± 10 %" for ``noise=0.1``) — then clipped to the screen. The
+    result keeps at least a tenth of each original side so the box never collapses."""
+    if distribution not in JITTER_DISTRIBUTIONS:
+        raise IdentifyError(f"jitter_box: distribution must be one of {JITTER_DISTRIBUTIONS}, got {distribution!r}")
     u0, v0, u1, v1 = box
     wu, wv = u1 - u0, v1 - v0
-    du = rng.normal(0.0, noise * wu, 2)
-    dv = rng.normal(0.0, noise * wv, 2)
+    if distribution == "gauss":
+        du = rng.normal(0.0, noise * wu, 2)
+        dv = rng.normal(0.0, noise * wv, 2)
+    else:
+        du = rng.uniform(-noise * wu, noise * wu, 2)
+        dv = rng.uniform(-noise * wv, noise * wv, 2)
     a0, a1 = u0 + du[0], u1 + du[1]
     b0, b1 = v0 + dv[0], v1 + dv[1]
     if a1 - a0 < 0.1 * wu:

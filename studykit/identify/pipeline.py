@@ -11,7 +11,11 @@ Steps 1–2 (saliency box, user refinement) produce each keyframe's ``target_box
    (``object_ids``: DBSCAN alone merges objects that touch, such as a tree on a hill, and
    splits one object whose visible surfaces do not touch);
 4. fit a vertical cylinder to every cluster (:func:`~studykit.identify.cylinder.fit_cylinder`);
-5. give each keyframe the cylinder nearest to a ray from its camera.
+5. give each keyframe the cluster its box shows (or the cylinder nearest to its centre ray);
+6. give every assigned cluster the cylinder of its whole object (``extent``,
+   :mod:`~studykit.identify.extent`): with object ids all the object's vertices, without
+   them the cluster completed from more views — the box hits alone see only the faces turned
+   to the camera (a head-on face: IoU < 0.5; ``extent="hits"`` keeps the paper's cylinder).
 
 Assignment rules (``assign``):
 
@@ -26,9 +30,10 @@ Assignment rules (``assign``):
   0 (the ray pierces several cylinders) go to the cluster with the most hits from this
   keyframe, then to the nearer one.
 
-Why ``box`` is the default: with refined boxes on rule-of-thirds framings the paper's rule
-gets only about 70 % of keyframes right in ``studykit.bench.identify``, the box rule about
-97 % — the centre ray of an off-centre framing passes whatever lies behind the image centre.
+Why ``box`` is the default: with boxes around the visible pixels on rule-of-thirds framings
+the paper's rule gets only about 64 % of keyframes right in ``benchmarks.identify``, the box
+rule 100 % — the centre ray of an off-centre framing passes whatever lies behind the image
+centre.
 
 For either rule the chosen cylinder must lie within ``max_angle`` (default half the vertical
 field of view) of the rule's ray (centre ray or box-centre ray); otherwise the keyframe has
@@ -51,6 +56,7 @@ from ..shot import Keyframe, Shot, Target
 from .boxes import center_box, check_box
 from .cluster import cluster_hits, dbscan_parameters, ground_mask, object_kinds, group_by_object
 from .cylinder import fit_cylinder
+from .extent import EXTENTS, complete_cylinder, object_cylinder
 from .raycast import BoxHits, cast_boxes
 
 __all__ = ["ASSIGN_RULES", "Candidate", "Identification", "identify", "identify_targets", "ray_cylinder_distance"]
@@ -62,7 +68,9 @@ ASSIGN_RULES = ("box", "paper")
 class Candidate:
     """One cluster and its cylinder. ``keyframe_points`` (K,) counts the cluster's hits per
     keyframe; ``object_id`` is the scene object most of its hits lie on (−1 if unknown) and
-    ``object_share`` that object's share of the hits."""
+    ``object_share`` that object's share of the hits. ``target`` is the cylinder of the
+    ``extent`` used (:mod:`~studykit.identify.extent`); ``hits_target`` the one of the hits
+    alone (the paper's, the same when ``extent == "hits"``)."""
 
     label: int
     target: Target
@@ -70,6 +78,8 @@ class Candidate:
     keyframe_points: np.ndarray
     object_id: int
     object_share: float
+    hits_target: Target | None = None
+    extent: str = "hits"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -210,6 +220,7 @@ def _candidates(hits: BoxHits, keep: np.ndarray, labels: np.ndarray, n_kf: int, 
                 keyframe_points=np.bincount(kfi[m], minlength=n_kf),
                 object_id=obj,
                 object_share=float(counts[top] / m.sum()),
+                hits_target=target,
             )
         )
     return out
@@ -264,6 +275,7 @@ def identify(
     max_angle: float | None = None,
     fit_method: str = "appendix-f",
     object_ids: bool = True,
+    extent: str = "auto",
     on_missing: str = "raise",
 ) -> Identification:
     """Identify each keyframe's target in ``scene`` (steps 3–5; see the module docstring).
@@ -274,13 +286,18 @@ def identify(
     ``eps``/``eps_factor``/``min_points``: DBSCAN (:mod:`~studykit.identify.cluster`);
     ``object_ids``: regroup DBSCAN's clusters by the scene's object ids
     (:func:`~studykit.identify.cluster.group_by_object`; ``False`` = the paper's purely
-    geometric segmentation); ``max_angle`` (rad): how far off the ray a target may be;
+    geometric segmentation); ``extent``: how far each target reaches — ``auto`` (default:
+    the whole object where the scene has object ids, else completed from more views),
+    ``object``, ``views`` or ``hits`` (the paper's cylinder of the box hits; see
+    :mod:`~studykit.identify.extent`); ``max_angle`` (rad): how far off the ray a target may be;
     ``on_missing``: ``raise`` or ``warn`` for a keyframe without a target near its ray.
     """
     if not isinstance(shot, Shot):
         raise IdentifyError(f"identify: shot must be a studykit.shot.Shot, got {type(shot).__name__}")
     if assign not in ASSIGN_RULES:
         raise IdentifyError(f"identify: assign must be one of {ASSIGN_RULES}, got {assign!r}")
+    if extent not in EXTENTS:
+        raise IdentifyError(f"identify: extent must be one of {EXTENTS}, got {extent!r}")
     if on_missing not in ("raise", "warn"):
         raise IdentifyError(f"identify: on_missing must be 'raise' or 'warn', got {on_missing!r}")
     names = [f"shot {shot.shot_id!r} keyframe {i}" for i in range(len(shot.keyframes))]
@@ -331,8 +348,6 @@ def identify(
             dist[i], ang[i] = d_m, a
             if a <= limit:
                 assigned[i] = j
-                c = candidates[j]
-                kfs[i] = kf.replace(target=c.target, target_box=box_list[i])
                 continue
         if best is None and assign == "box":
             why = "no target cluster in its box (its hits are all ground or too few to form a cluster)"
@@ -345,6 +360,11 @@ def identify(
             raise IdentifyError(msg)
         warnings.warn(msg + "; it keeps no target", StudykitWarning, stacklevel=2)
         kfs[i] = kf.replace(target=None, target_box=box_list[i])
+    candidates = _extend(
+        candidates, extent, scene, shot, box_list, assigned, kept_points, hits.normals[keep], labels, hits, float(eps), min_points, fit_method
+    )
+    for i in np.flatnonzero(assigned >= 0):
+        kfs[i] = kfs[i].replace(target=candidates[assigned[i]].target, target_box=box_list[i])
     return Identification(
         shot=shot.replace(keyframes=tuple(kfs)),
         hits=hits,
@@ -352,12 +372,45 @@ def identify(
         labels=labels,
         eps=float(eps),
         min_points=int(min_points),
-        candidates=tuple(candidates),
+        candidates=candidates,
         assigned=assigned,
         distance=dist,
         angle=ang,
         boxes=tuple(tuple(b) for b in box_list),
     )
+
+
+def _extend(candidates, extent, scene, shot, boxes, assigned, points, normals, labels, hits, eps, min_points, fit_method):
+    """The candidates assigned to a keyframe with the cylinder of ``extent`` (the others
+    keep the cylinder of their hits: nobody asked for them, and completing is not free)."""
+    if extent == "hits":
+        return candidates
+    out = list(candidates)
+    has_ids = getattr(scene, "object_vertices", None) is not None
+    spacing = float(np.min(hits.spacing))
+    aspect = shot.resolution[0] / shot.resolution[1]
+    for j in np.unique(assigned[assigned >= 0]):
+        c = candidates[j]
+        mode = extent
+        if mode == "auto":
+            mode = "object" if has_ids and c.object_id >= 0 else "views"
+        name = f"cluster {c.label}"
+        if mode == "object":
+            if c.object_id < 0:
+                raise IdentifyError(f"identify: extent='object' but {name} has no object id (the scene has none); use extent='views'")
+            target = object_cylinder(scene, c.object_id, method=fit_method, min_size=spacing, name=name)
+        else:
+            mine = np.flatnonzero(assigned == j)
+            views = [(shot.keyframes[i], boxes[i], shot.fov_y, aspect) for i in mine]
+            member = labels == c.label
+            target, _ = complete_cylinder(
+                scene, points[member], views, spacing=float(np.min(hits.spacing[mine])), seed_normals=normals[member],
+                max_eps=eps, min_points=min_points, method=fit_method, name=name,
+            )
+            if c.object_id >= 0:
+                target = dataclasses.replace(target, object_id=c.object_id)
+        out[j] = dataclasses.replace(c, target=target, extent=mode)
+    return tuple(out)
 
 
 def identify_targets(shot: Shot, scene, boxes: Sequence | str | None = None, **options) -> Shot:

@@ -154,3 +154,16 @@ def test_shot_widgets_one_per_keyframe():
         np.testing.assert_allclose(r.box, b, atol=1 / 90 + 1e-12)  # half a pixel
     with pytest.raises(IdentifyError, match="2 images but 1 boxes"):
         refine_shot_widgets(imgs, boxes[:1])
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(-0.9, 0.0), st.floats(-0.9, 0.0), st.floats(0.05, 0.9), st.floats(0.05, 0.9), st.integers(0, 2**31))
+def test_uniform_jitter_moves_each_edge_at_most_the_share(u0, v0, w, h, seed):
+    from studykit.identify import jitter_box
+
+    box = (u0, v0, u0 + w, v0 + h)
+    out = jitter_box(box, 0.1, np.random.default_rng(seed), distribution="uniform")
+    for k, size in enumerate((w, h, w, h)):
+        assert abs(out[k] - box[k]) <= 0.1 * size + 1e-12
+    with pytest.raises(IdentifyError, match="distribution must be one of"):
+        jitter_box(box, 0.1, np.random.default_rng(seed), distribution="laplace")

@@ -9,9 +9,9 @@ import pytest
 scene_mod = pytest.importorskip("studykit.scene")
 pytest.importorskip("studykit.render")
 
-from studykit.bench.identify import frame_landmark  # noqa: E402
+from benchmarks.identify import IdlessScene, frame_landmark  # noqa: E402
 from studykit.errors import StudykitWarning  # noqa: E402
-from studykit.identify import cylinder_iou, identify, jitter_box  # noqa: E402
+from studykit.identify import cylinder_iou, default_spacing, identify, jitter_box  # noqa: E402
 from studykit.shot import Shot  # noqa: E402
 
 RES = (160, 90)
@@ -22,6 +22,7 @@ def city():
     return scene_mod.city(0)
 
 
+@pytest.mark.slow
 def test_pipeline_finds_the_framed_landmarks(city):
     rng = np.random.default_rng(3)
     names = ["tv_tower", "tv_tower", "church", "water_tower"]
@@ -38,12 +39,17 @@ def test_pipeline_finds_the_framed_landmarks(city):
     for i, lm in enumerate(marks):
         target = res.shot.keyframes[i].target
         assert target.object_id == lm, f"keyframe {i}: got {city.object(target.object_id).name}, wanted {names[i]}"
-        assert cylinder_iou(target, city.bounding_cylinder(lm)) > 0.4
+        # the city has object ids: the target is the whole landmark, not the faces seen
+        assert cylinder_iou(target, city.bounding_cylinder(lm)) == pytest.approx(1.0, abs=1e-9)
     # both tower keyframes share one cylinder (one cluster of both keyframes' hits)
     assert res.shot.keyframes[0].target == res.shot.keyframes[1].target
     table = res.report()
     assert list(table["object_id"]) == marks
     assert (table["ground_hits"] >= 0).all() and (table["hits"] > 0).all()
+    # the same mesh without ids (a photogrammetry mesh): the cylinders completed from more views
+    bare = identify(shot, IdlessScene(city), boxes, spacing=default_spacing(city))
+    for i, lm in enumerate(marks):
+        assert cylinder_iou(bare.shot.keyframes[i].target, city.bounding_cylinder(lm)) > 0.6, names[i]
 
 
 def test_centre_baseline_runs_on_the_city(city):

@@ -6,12 +6,13 @@ import pytest
 io = pytest.importorskip("studykit.io")
 pytest.importorskip("studykit.scene")
 
-from studykit.bench.identify import frame_landmark  # noqa: E402
+from benchmarks.identify import frame_landmark  # noqa: E402
 from studykit.identify.cli import main  # noqa: E402
 from studykit.scene import city  # noqa: E402
 from studykit.shot import Shot  # noqa: E402
 
 
+@pytest.mark.slow
 def test_cli_writes_targets_and_report(tmp_path, capsys):
     scene = city(0)
     rng = np.random.default_rng(11)
