@@ -86,8 +86,8 @@ def _framing(comparison, plan) -> dict[str, float]:
     out["framing_shift_p95_deg"] = float(np.percentile(shift, 95))
     out["target_angle_flown_median_deg"] = float(np.median(target_angle_error(flown, centre)))
     out["target_angle_planned_median_deg"] = float(np.median(target_angle_error(planned, centre)))
-    try:  # the planner's composition references, when a planner is installed
-        from studykit.planner import reference
+    try:  # the shot's composition references (studykit.framing)
+        from studykit.framing import reference
 
         rule = str(plan.stats.get("composition_rule", "thirds"))
         targets = reference.target_spline(shot)(planned.theta)[:, 0:3]

@@ -38,6 +38,7 @@ __all__ = [
     "quaternion_from_yaw_pitch",
     "quaternion_angle",
     "angle_between",
+    "cylinder_surface_points",
 ]
 
 
@@ -257,3 +258,18 @@ def angle_between(a, b) -> np.ndarray:
     b = np.asarray(b, float)
     cross = np.linalg.norm(np.cross(a, b), axis=-1)
     return np.arctan2(cross, np.sum(a * b, axis=-1))
+
+
+def cylinder_surface_points(center, radius: float, height: float, n_around: int = 64, n_height: int = 9, n_rings: int = 3) -> np.ndarray:
+    """Points (M, 3) densely covering a vertical cylinder's surface (world frame, y up):
+    ``n_height`` circles of ``n_around`` points on the side (the top and bottom rims
+    included), ``n_rings`` concentric circles on each cap and the two cap centres."""
+    c = np.asarray(center, float)
+    a = np.linspace(0.0, 2 * np.pi, n_around, endpoint=False)
+    ring = np.stack([np.cos(a), np.zeros_like(a), np.sin(a)], axis=1)
+    up_ = np.array([0.0, 1.0, 0.0])
+    ys = np.linspace(-height / 2, height / 2, n_height)
+    side = (radius * ring[None, :, :] + ys[:, None, None] * up_).reshape(-1, 3)
+    radii = radius * np.arange(n_rings) / max(n_rings, 1)
+    caps = [(rr * ring + sign * height / 2 * up_) for rr in radii for sign in (1.0, -1.0)]
+    return np.vstack([side] + caps + [np.array([[0.0, height / 2, 0.0], [0.0, -height / 2, 0.0]])]) + c

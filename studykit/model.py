@@ -26,7 +26,8 @@ Zero-order hold over a stage of length ``dt`` gives the exact closed form, per D
 
 so ``A(dt)``, ``B(dt)`` and ``g(dt)`` are polynomials in ``dt`` that CasADi differentiates
 exactly (the end time ``T = N dt`` is a decision variable). The state ordering is
-``[q (6), q_dot (6), a (6), j (6)]``.
+``[q (6), q_dot (6), a (6), j (6)]``; :data:`STATE` and :data:`INPUT` name its parts
+(``s[STATE.velocity]``, ``u[INPUT.snap_linear]``) so that no code indexes it by number.
 """
 
 from __future__ import annotations
@@ -44,6 +45,9 @@ __all__ = [
     "N_DOF",
     "N_STATE",
     "N_INPUT",
+    "Layout",
+    "STATE",
+    "INPUT",
     "VehicleLimits",
     "discrete_matrices",
     "step",
@@ -55,6 +59,69 @@ GRAVITY = 9.81  # m/s², acting along -y
 N_DOF = 6
 N_STATE = 24
 N_INPUT = 6
+
+
+class Layout:
+    """Named parts of a flat vector: each attribute is a ``slice`` (a block) or an ``int`` (one
+    entry), usable on NumPy arrays and CasADi symbols alike (``x[layout.name]``).
+
+    ``Layout(size, **parts)``; :meth:`names` lists the parts in declaration order and
+    :meth:`indices` gives the entries of a part as a list (for bounds on several stages)."""
+
+    def __init__(self, size: int, **parts: slice | int) -> None:
+        for name, part in parts.items():
+            idx = range(size)[part]
+            if isinstance(part, slice) and len(idx) == 0:
+                raise ShotError(f"Layout part {name!r} is empty")
+        self.size = size
+        self._parts = dict(parts)
+        for name, part in parts.items():
+            setattr(self, name, part)
+
+    def names(self) -> tuple[str, ...]:
+        return tuple(self._parts)
+
+    def indices(self, name: str) -> list[int]:
+        part = self._parts[name]
+        return [part] if isinstance(part, int) else list(range(self.size)[part])
+
+    def extend(self, size: int, **parts: slice | int) -> "Layout":
+        """A longer layout with these parts and the new ones (for augmented states)."""
+        return Layout(size, **self._parts, **parts)
+
+    def __repr__(self) -> str:
+        return f"Layout({self.size}, {', '.join(self._parts)})"
+
+
+#: The 24 states: ``q`` = (x, y, z, ψ_q, ψ_g, φ_g) and its derivatives, in four blocks of six.
+STATE = Layout(
+    N_STATE,
+    q=slice(0, 6),
+    position=slice(0, 3),
+    altitude=1,
+    angles=slice(3, 6),
+    quad_yaw=3,
+    gimbal_yaw=4,
+    gimbal_pitch=5,
+    rates=slice(6, 12),
+    velocity=slice(6, 9),
+    velocity_x=6,
+    vertical_speed=7,
+    velocity_z=8,
+    angular_rates=slice(9, 12),
+    quad_yaw_rate=9,
+    gimbal_yaw_rate=10,
+    gimbal_pitch_rate=11,
+    accelerations=slice(12, 18),
+    thrust=slice(12, 15),
+    angular_acceleration=slice(15, 18),
+    jerks=slice(18, 24),
+    jerk_linear=slice(18, 21),
+    jerk_angular=slice(21, 24),
+)
+
+#: The 6 inputs: the snap of the six DOF.
+INPUT = Layout(N_INPUT, snap_linear=slice(0, 3), snap_angular=slice(3, 6))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -199,7 +266,7 @@ def interpolate_stage(state, u, tau) -> np.ndarray:
 def hover_state(position, quad_yaw: float = 0.0, gimbal_yaw: float = 0.0, gimbal_pitch: float = 0.0) -> np.ndarray:
     """State (24,) of a vehicle at rest at ``position`` (3,) m: thrust balances gravity."""
     s = np.zeros(N_STATE)
-    s[0:3] = position
-    s[3:6] = (quad_yaw, gimbal_yaw, gimbal_pitch)
-    s[12 + 1] = GRAVITY
+    s[STATE.position] = position
+    s[STATE.angles] = (quad_yaw, gimbal_yaw, gimbal_pitch)
+    s[STATE.thrust] = (0.0, GRAVITY, 0.0)  # thrust balances gravity
     return s

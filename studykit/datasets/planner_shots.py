@@ -52,8 +52,9 @@ from .. import geometry
 from .._atomic import atomic_write_text
 from ..errors import FormatError, PlanningError
 from ..shot import Keyframe, Shot, Target
-from ..planner import composition, terms
-from ..planner.reference import angle_spline, chord_knots, path_spline, target_spline
+from ..framing import composition
+from ..planner import terms
+from ..framing.reference import angle_spline, chord_knots, path_spline, target_spline
 
 __all__ = ["KINDS", "CylinderScene", "scene_of", "generate", "write", "load", "default_directory", "main"]
 

@@ -1,5 +1,8 @@
 """The numbers every comparison reports (DESIGN.md §4): pure functions on trajectories.
 
+They measure any trajectory — planned, flown or imported — against the shot's framing
+references (:mod:`studykit.framing`), never against the planner's internals.
+
 All per-frame metrics evaluate the trajectory at video frames (``Trajectory.resample(fps)``,
 exact for the model) against the shot's references at each frame's progress θ:
 
@@ -24,12 +27,16 @@ import numpy as np
 
 from .. import geometry
 from ..errors import ShotError
-from ..model import VehicleLimits
+from ..framing import reference
+from ..framing.sampling import limit_peaks
+from ..geometry import cylinder_surface_points
+from ..model import STATE, VehicleLimits
 from ..shot import Samples, Shot, Trajectory
 
 __all__ = [
     "FrameErrors",
     "VisibilityResult",
+    "keyframe_knots",
     "cylinder_surface_points",
     "cylinder_fully_visible",
     "framing_error",
@@ -91,24 +98,6 @@ def _frames(traj: Trajectory, fps: float) -> Samples:
     return traj.resample(fps)
 
 
-def cylinder_surface_points(center, radius: float, height: float, n_around: int = 64, n_height: int = 9, n_rings: int = 3) -> np.ndarray:
-    """Points (M, 3) densely covering a vertical cylinder's surface: ``n_height`` circles of
-    ``n_around`` points on the side (the top and bottom rims included) and ``n_rings``
-    concentric circles on each cap."""
-    c = np.asarray(center, float)
-    a = np.linspace(0.0, 2 * np.pi, n_around, endpoint=False)
-    ring = np.stack([np.cos(a), np.zeros_like(a), np.sin(a)], axis=1)
-    ys = np.linspace(-height / 2, height / 2, n_height)
-    side = (radius * ring[None, :, :] + ys[:, None, None] * np.array([0.0, 1.0, 0.0])).reshape(-1, 3)
-    radii = radius * np.arange(n_rings) / max(n_rings, 1)
-    caps = [
-        (rr * ring + sign * height / 2 * np.array([0.0, 1.0, 0.0]))
-        for rr in radii
-        for sign in (1.0, -1.0)
-    ]
-    return np.vstack([side] + caps + [np.array([[0.0, height / 2, 0.0], [0.0, -height / 2, 0.0]])]) + c
-
-
 def _inside(points, camera_position, yaw, pitch, fov_y, aspect) -> np.ndarray:
     u, v, depth = geometry.project_world(points, camera_position, yaw, pitch, fov_y, aspect)
     with np.errstate(invalid="ignore"):
@@ -121,10 +110,26 @@ def cylinder_fully_visible(center, radius, height, camera_position, yaw, pitch, 
     return bool(np.all(_inside(pts, camera_position, yaw, pitch, fov_y, aspect)))
 
 
-def _references(shot: Shot, rule: str):
-    from ..planner import reference
+def keyframe_knots(traj: Trajectory) -> np.ndarray:
+    """Progress θ (K,) m of each keyframe in ``traj``: what its planner recorded in
+    ``stats["keyframe_theta"]`` (a route with via-points), else the chord-length knots of the
+    keyframes (:func:`studykit.framing.reference.chord_knots`)."""
+    shot = _shot_of(traj)
+    knots = traj.stats.get("keyframe_theta")
+    if knots is None:
+        return reference.chord_knots(shot.positions)
+    knots = np.asarray(knots, float)
+    if knots.shape != (len(shot.keyframes),):
+        raise ShotError(
+            f"metrics: trajectory.stats['keyframe_theta'] must hold {len(shot.keyframes)} values (one per keyframe), "
+            f"got shape {knots.shape}"
+        )
+    return knots
 
-    return reference.target_spline(shot), reference.direction_spline(shot, rule)
+
+def _references(traj: Trajectory, rule: str):
+    shot, knots = _shot_of(traj), keyframe_knots(traj)
+    return reference.target_spline(shot, knots=knots), reference.direction_spline(shot, rule, knots=knots)
 
 
 def _rule_of(traj: Trajectory, rule: str | None) -> str:
@@ -145,7 +150,7 @@ def framing_error(traj: Trajectory, fps: float = 30.0, rule: str | None = None) 
     """Framing error per video frame against the composition ``rule`` (default: the rule the
     trajectory was planned with, else ``thirds``)."""
     shot = _shot_of(traj)
-    targets, dirs = _references(shot, _rule_of(traj, rule))
+    targets, dirs = _references(traj, _rule_of(traj, rule))
     smp = _frames(traj, fps)
     return _direction_errors(smp, shot, targets(smp.theta)[:, 0:3], dirs(smp.theta))
 
@@ -155,27 +160,25 @@ def intent_error(traj: Trajectory, fps: float = 30.0) -> FrameErrors | None:
     keyframes that state one); None when no keyframe states one."""
     from scipy.interpolate import PchipInterpolator
 
-    from ..planner import reference
-
     shot = _shot_of(traj)
     idx = [i for i, kf in enumerate(shot.keyframes) if kf.intended_screen is not None]
     if not idx:
         return None
-    knots = reference.chord_knots(shot.positions)
+    knots = keyframe_knots(traj)
     views = np.stack([geometry.unproject(*shot.keyframes[i].intended_screen, shot.fov_y, shot.aspect) for i in idx])
     smp = _frames(traj, fps)
     if len(idx) == 1:
         desired = np.tile(views[0], (len(smp.t), 1))
     else:
         desired = PchipInterpolator(knots[idx], views, axis=0, extrapolate=True)(np.clip(smp.theta, knots[idx[0]], knots[idx[-1]]))
-    targets = reference.target_spline(shot)
+    targets = reference.target_spline(shot, knots=knots)
     return _direction_errors(smp, shot, targets(smp.theta)[:, 0:3], desired)
 
 
 def visibility(traj: Trajectory, fps: float = 30.0, n_around: int = 64, n_height: int = 9) -> VisibilityResult:
     """Per-frame visibility of the interpolated target cylinder ``f_t(θ)``, by dense sampling."""
     shot = _shot_of(traj)
-    targets, _ = _references(shot, "keep")
+    targets, _ = _references(traj, "keep")
     smp = _frames(traj, fps)
     ft = targets(smp.theta)
     full = np.zeros(len(smp.t), dtype=bool)
@@ -194,7 +197,7 @@ def jerk_cost(traj: Trajectory) -> dict[str, float]:
     if not isinstance(traj, Trajectory):
         raise ShotError(f"jerk_cost: expected a Trajectory, got {type(traj).__name__}")
     dt = traj.dt[:, None]
-    j = traj.states[:-1, 18:24]
+    j = traj.states[:-1, STATE.jerks]
     u = traj.inputs
     per_dof = j**2 * dt + j * u * dt**2 + u**2 * dt**3 / 3.0
     return {"jerk_linear": float(per_dof[:, 0:3].sum()), "jerk_angular": float(per_dof[:, 3:6].sum())}
@@ -212,8 +215,6 @@ def feasibility(traj: Trajectory, limits: VehicleLimits | None = None, samples_p
     """Peak values against the vehicle limits (sampled ``samples_per_stage`` times per stage,
     exactly for the model). ``worst_violation`` is the largest ``value / limit − 1`` (≤ 0 when
     every limit holds), ``worst_quantity`` names it and ``worst_time_s`` says when it peaks."""
-    from ..planner.checks import limit_peaks
-
     if not isinstance(traj, Trajectory):
         raise ShotError(f"feasibility: expected a Trajectory, got {type(traj).__name__}")
     if not isinstance(samples_per_stage, int) or samples_per_stage < 1:

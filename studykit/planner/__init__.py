@@ -21,7 +21,7 @@ four methods as interchangeable orientation cost terms on it::
     ‖ṙ‖ ≤ v_max,  |ẏ| ≤ v_vert,  ‖a + g‖ ≤ a_max,  |j| ≤ j_max,  |u| ≤ snap_max,  y ≥ y_min
     φ_g ∈ [φ_min, φ_max],  |ψ_g| ≤ ψ_g,max,  angular rates / accelerations / jerks / snaps bounded
     |Δ(ψ_q + ψ_g)|, |Δφ_g| ≤ π per stage                            (Eq. 13, angular change)
-    0 ≤ θ ≤ L,  0 ≤ θ̇ ≤ θ̇_max,  |v| ≤ v_max                        (Eq. 15)
+    0 ≤ θ ≤ L,  0 ≤ θ̇ ≤ θ̇_max,  |v| ≤ v_θ,max                      (Eq. 15)
     # base cost J (Eq. 16), summed over the stages k = 0..N
     w_c ‖ε_c‖² + w_l ε_l²                    contour and lag error to r_d(θ_k) (tangent-split)
     w_j ‖j_lin‖² + w_ja ‖j_ang‖²             jerk, linear and angular
@@ -33,11 +33,24 @@ four methods as interchangeable orientation cost terms on it::
     lookat   w_l c_f(ℓ(θ), centre) / σ_f²          forward axis towards interpolated ray hits
 
 with ``c_f = ‖p̂_v − v̂_d(θ)‖²``, ``p_v = R(ψ_q+ψ_g, φ_g)(p_t(θ) − r)`` (camera *to* target) and
-``c_v`` the smooth frustum penalty of :mod:`studykit.planner.terms`. References over θ are in
-:mod:`studykit.planner.reference`; the composition rules in
-:mod:`studykit.planner.composition`. The problem is built once per (cost structure, N,
-keyframe capacity, solver options) and cached (:mod:`studykit.planner.problem`); shots,
-weights and limits enter as parameters and bounds.
+``c_v`` the smooth frustum penalty of :mod:`studykit.planner.terms`.
+
+Where each part lives (the code reads like the list above):
+
+* :mod:`.layout` — the stage variables by name (``X.theta``, ``U.snap``; the model's
+  ``studykit.model.STATE``/``INPUT``);
+* :mod:`.rows` — every path constraint as one named row ``(name, expression, lower, upper)``:
+  the NLP bounds, the check between the stages and its error message come from it;
+* :mod:`.costs` — the base cost terms as declarations; :mod:`.methods` — the methods as
+  classes in one registry (:func:`methods` lists them; adding one is one class);
+* :mod:`.instance` — one problem instance per plan: the references, scales, parameters and
+  bounds derived once; extensions (extra rows, terms, parameter blocks, cache-key data) and
+  via-points plug in there;
+* :mod:`.problem` — the NLP built once per structure and cached; :mod:`.guess` — initial
+  guesses; :mod:`.checks` — can a keyframe frame its target, does the target stay in view.
+
+The references over θ and the composition rules are :mod:`studykit.framing` (shared with
+:mod:`studykit.metrics`).
 
 >>> from studykit.planner import plan, PlannerOptions     # doctest: +SKIP
 >>> traj = plan(shot, "ours", PlannerOptions(N=100))       # doctest: +SKIP
@@ -45,9 +58,31 @@ weights and limits enter as parameters and bounds.
 
 from __future__ import annotations
 
-from .composition import RULES, desired_screen
-from .core import plan, unframeable_keyframes
+from ..framing.composition import RULES, desired_screen
+from .core import plan, solver_stats, unframeable_keyframes
+from .costs import CostTerm
+from .instance import Extension, ProblemInstance
+from .methods import METHODS, Method, methods, register
 from .options import PlannerOptions
 from .problem import build_count, clear_cache
+from .rows import BoundContext, PathRow
 
-__all__ = ["plan", "unframeable_keyframes", "PlannerOptions", "desired_screen", "RULES", "build_count", "clear_cache"]
+__all__ = [
+    "plan",
+    "unframeable_keyframes",
+    "solver_stats",
+    "PlannerOptions",
+    "METHODS",
+    "methods",
+    "Method",
+    "register",
+    "PathRow",
+    "BoundContext",
+    "CostTerm",
+    "Extension",
+    "ProblemInstance",
+    "desired_screen",
+    "RULES",
+    "build_count",
+    "clear_cache",
+]

@@ -9,8 +9,9 @@ cylinder, scaled about its centre, still fits inside the safe frame from the key
 position (over every camera pitch within the gimbal range). ``s >= 1`` means it fits.
 
 After: the problem imposes the limits at the N+1 stages only; the model moves smoothly (and
-exactly, see :func:`studykit.model.interpolate_stage`) between them. :func:`limit_peaks`
-samples that motion densely and :func:`dense_visibility` checks the target there.
+exactly, see :func:`studykit.model.interpolate_stage`) between them. The row table checks the
+limits there (:meth:`studykit.planner.instance.ProblemInstance.dense_check`) and
+:func:`dense_visibility` checks the target there.
 """
 
 from __future__ import annotations
@@ -21,9 +22,8 @@ import math
 import numpy as np
 
 from .. import geometry
-from ..errors import PlanningError
-from ..model import VehicleLimits
-from ..shot import Shot, Trajectory
+from ..framing.sampling import dense_samples
+from ..shot import Samples, Shot, Trajectory
 from . import terms
 
 __all__ = [
@@ -31,9 +31,6 @@ __all__ = [
     "fit_scale",
     "back_off_distance",
     "keyframe_fits",
-    "dense_samples",
-    "limit_peaks",
-    "require_within_limits",
     "dense_visibility",
 ]
 
@@ -158,135 +155,6 @@ def keyframe_fits(shot: Shot, margin: float) -> list[KeyframeFit]:
     return out
 
 
-def dense_samples(traj: Trajectory, samples_per_stage: int):
-    """``(times (M,), states (M, 24), theta (M,))`` at ``samples_per_stage`` equal steps in
-    every stage and the end, M = N·samples_per_stage + 1, exact for the model: per stage
-    ``s(τ) = A(τ) s_k + B(τ) u_k + c(τ)`` (:func:`studykit.model.discrete_matrices`) for all
-    stages at once."""
-    from .. import model
-
-    n = samples_per_stage
-    dt = traj.dt
-    frac = np.arange(n) / n
-    N = traj.n_stages
-    states = np.empty((N, n, model.N_STATE))
-    uniform = np.allclose(dt, dt[0], rtol=1e-12, atol=0.0)
-    for j, f in enumerate(frac):
-        if uniform:
-            A, B, c = model.discrete_matrices(f * dt[0])
-            states[:, j] = traj.states[:-1] @ A.T + traj.inputs @ B.T + c
-        else:
-            for k in range(N):
-                states[k, j] = model.step(traj.states[k], traj.inputs[k], f * dt[k])
-    tau = frac[None, :] * dt[:, None]
-    theta = traj.theta[:-1, None] + traj.theta_rate[:-1, None] * tau + traj.progress_input[:, None] * tau**2 / 2
-    times = (traj.t[:-1, None] + tau).ravel()
-    return (
-        np.concatenate([times, traj.t[-1:]]),
-        np.vstack([states.reshape(N * n, model.N_STATE), traj.states[-1:]]),
-        np.concatenate([theta.ravel(), traj.theta[-1:]]),
-    )
-
-
-def limit_peaks(traj: Trajectory, limits: VehicleLimits, samples_per_stage: int = 4) -> dict:
-    """Peak values against ``limits``, sampled ``samples_per_stage`` times per stage (exact
-    for the model).
-
-    Returns ``{"peaks": {quantity: (peak, limit, time_s)}, "worst_violation": float,
-    "worst_quantity": str, "worst_time_s": float, "min_altitude": float}``;
-    ``worst_violation`` is the largest ``peak / limit − 1`` (≤ 0 when every limit holds); the
-    gimbal-pitch and altitude ranges count relative to the pitch span and to
-    ``max(1, min_altitude)``."""
-    from ..shot import Samples
-
-    times, states, theta = dense_samples(traj, samples_per_stage)
-    s = Samples(t=times, states=states, theta=theta, theta_rate=np.zeros_like(theta))
-    u = traj.inputs
-    stage_t = traj.t[:-1]
-
-    def peak(values: np.ndarray, at: np.ndarray):
-        a = np.abs(values)
-        if a.ndim > 1:
-            a = a.max(axis=1)
-        i = int(np.argmax(a))
-        return float(a[i]), float(at[i])
-
-    sampled = {
-        "speed": s.speed,
-        "vertical_speed": s.velocity[:, 1],
-        "acceleration": np.linalg.norm(s.acceleration, axis=1),
-        "jerk": s.jerk,
-        "yaw_rate": s.quad_yaw_rate,
-        "gimbal_yaw_rate": s.gimbal_yaw_rate,
-        "gimbal_pitch_rate": s.gimbal_pitch_rate,
-        "angular_acceleration": s.angular_acceleration,
-        "angular_jerk": s.angular_jerk,
-        "gimbal_yaw": s.gimbal_yaw,
-    }
-    bounds = {
-        "speed": limits.max_speed,
-        "vertical_speed": limits.max_vertical_speed,
-        "acceleration": limits.max_acceleration,
-        "jerk": limits.max_jerk,
-        "snap": limits.max_snap,
-        "yaw_rate": limits.max_yaw_rate,
-        "gimbal_yaw_rate": limits.max_gimbal_yaw_rate,
-        "gimbal_pitch_rate": limits.max_gimbal_pitch_rate,
-        "angular_acceleration": limits.max_angular_acceleration,
-        "angular_jerk": limits.max_angular_jerk,
-        "angular_snap": limits.max_angular_snap,
-        "gimbal_yaw": max(limits.gimbal_yaw_max, 1e-9),
-    }
-    peaks = {}
-    for name in bounds:
-        if name == "snap":
-            value, at = peak(u[:, 0:3], stage_t)
-        elif name == "angular_snap":
-            value, at = peak(u[:, 3:6], stage_t)
-        else:
-            value, at = peak(sampled[name], times)
-        peaks[name] = (value, bounds[name], at)
-    worst, worst_name, worst_t = -np.inf, "", float("nan")
-    for name, (value, lim, at) in peaks.items():
-        if value / lim - 1.0 > worst:
-            worst, worst_name, worst_t = value / lim - 1.0, name, at
-    span = limits.gimbal_pitch_max - limits.gimbal_pitch_min
-    pitch = s.gimbal_pitch
-    over = np.maximum(pitch - limits.gimbal_pitch_max, limits.gimbal_pitch_min - pitch) / span
-    low = (limits.min_altitude - s.position[:, 1]) / max(1.0, limits.min_altitude)
-    for name, v in (("gimbal_pitch", over), ("altitude", low)):
-        i = int(np.argmax(v))
-        if v[i] > worst:
-            worst, worst_name, worst_t = float(v[i]), name, float(times[i])
-    return {
-        "peaks": peaks,
-        "worst_violation": float(worst),
-        "worst_quantity": worst_name,
-        "worst_time_s": float(worst_t),
-        "min_altitude": float(np.min(s.position[:, 1])),
-    }
-
-
-def require_within_limits(traj: Trajectory, options, remedy: str | None = None, peaks: dict | None = None) -> dict:
-    """:func:`limit_peaks` of ``traj`` at ``options.dense_samples_per_stage`` (or the given
-    ``peaks``); raises :class:`~studykit.errors.PlanningError` naming the shot, method,
-    quantity and time when a limit is exceeded by more than ``options.dense_tolerance``.
-    ``remedy`` says what was already tried."""
-    shot = traj.shot
-    if peaks is None:
-        peaks = limit_peaks(traj, shot.limits, options.dense_samples_per_stage)
-    if peaks["worst_violation"] > options.dense_tolerance:
-        tried = f", also after {remedy}" if remedy else ""
-        raise PlanningError(
-            f"shot {shot.shot_id!r}, method {traj.method!r}: between stages the {peaks['worst_quantity']} exceeds "
-            f"its limit by {peaks['worst_violation']:.1%} at t = {peaks['worst_time_s']:.1f} s (stages of "
-            f"{traj.end_time / traj.n_stages:.2f} s; tolerance PlannerOptions.dense_tolerance = "
-            f"{options.dense_tolerance:g}{tried}); raise PlannerOptions.N (now {options.N}) for shorter stages, "
-            f"raise PlannerOptions.limit_margin (now {options.limit_margin:g}), or space the keyframes differently"
-        )
-    return peaks
-
-
 def dense_visibility(traj: Trajectory, target_reference, samples_per_stage: int = 4) -> dict:
     """Whether the target cylinder ``target_reference(θ)`` (a callable returning (M, 5)
     ``[p_t, r, h]``) lies wholly inside the real image, at ``samples_per_stage`` samples per
@@ -296,8 +164,6 @@ def dense_visibility(traj: Trajectory, target_reference, samples_per_stage: int 
     on the unshrunk frustum (equal to dense surface sampling, see the tests). Returns
     ``{"share": fraction of samples fully visible, "stage_share": the same at the stages,
     "first_crop_time_s": time of the first cropped sample or NaN}``."""
-    from ..shot import Samples
-
     shot = traj.shot
     times, states, theta = dense_samples(traj, samples_per_stage)
     s = Samples(t=times, states=states, theta=theta, theta_rate=np.zeros_like(theta))

@@ -10,10 +10,10 @@ from __future__ import annotations
 import numpy as np
 
 from .. import geometry, model
+from ..framing.reference import PiecewiseCubic, path_length
+from ..model import STATE
 from ..shot import Shot, Trajectory
-from . import terms
-from .problem import IX_T, IX_THETA, IX_THETA_RATE, NU, NX
-from .reference import PiecewiseCubic, path_length
+from .layout import NU, NX, U, X
 
 __all__ = [
     "guess_end_time",
@@ -48,22 +48,12 @@ def progress_profile(L: float, T: float, t: np.ndarray) -> tuple[np.ndarray, ...
     return th, th1, th2, th3
 
 
-def orientation_reference(method: str, ref: PiecewiseCubic, theta: np.ndarray, positions: np.ndarray):
-    """Camera yaw and pitch (rad, (M,) each) that the method's orientation term asks for at
-    progress ``theta`` (M,) and camera ``positions`` (M, 3)."""
-    r = ref(theta)
-    if method == "ang":
-        return r[:, 3], r[:, 4]
-    target = r[:, 3:6]
-    if method == "lookat":
-        view = np.tile([1.0, 0.0, 0.0], (len(theta), 1))
-    elif method == "ours":
-        view = r[:, 8:11]
-    else:
-        view = r[:, 6:9]
-    d = target - positions
-    d = np.where(np.linalg.norm(d, axis=1, keepdims=True) < 1e-6, [[1.0, 0.0, 0.0]], d)
-    return terms.view_yaw_pitch_for_direction(d, view)
+def orientation_reference(inst, theta: np.ndarray, positions: np.ndarray):
+    """Camera yaw and pitch (rad, (M,) each) that the instance's method asks for at progress
+    ``theta`` (M,) and camera ``positions`` (M, 3)."""
+    r = inst.reference(theta)
+    channels = {name: r[:, i] for i, name in enumerate(inst.spec.channels)}
+    return inst.method.orientation(channels, positions)
 
 
 def _angle_chain(values: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -79,23 +69,26 @@ def _angle_chain(values: np.ndarray, t: np.ndarray) -> np.ndarray:
 def _states(t, positions, vel, acc_net, jerk, cam_yaw, pitch) -> np.ndarray:
     M = len(t)
     s = np.zeros((M, model.N_STATE))
-    s[:, 0:3] = positions
-    s[:, 6:9] = vel
-    s[:, 12:15] = acc_net + np.array([0.0, model.GRAVITY, 0.0])
-    s[:, 18:21] = jerk
+    s[:, STATE.position] = positions
+    s[:, STATE.velocity] = vel
+    s[:, STATE.thrust] = acc_net + np.array([0.0, model.GRAVITY, 0.0])
+    s[:, STATE.jerk_linear] = jerk
     yaw_chain = _angle_chain(geometry.unwrap_angles(cam_yaw), t)
     pitch_chain = _angle_chain(pitch, t)
-    for i, base in enumerate((3, 9, 15, 21)):
-        s[:, base] = yaw_chain[i]  # quadrotor yaw carries the heading; gimbal yaw starts at 0
+    # the four derivative blocks of the angles: the quadrotor yaw carries the heading (the
+    # gimbal yaw starts at 0), the gimbal pitch the pitch
+    for i, block in enumerate(("angles", "angular_rates", "angular_acceleration", "jerk_angular")):
+        base = STATE.indices(block)[0]
+        s[:, base] = yaw_chain[i]
         s[:, base + 2] = pitch_chain[i]
     return s
 
 
-def _inputs(X: np.ndarray, dt: float) -> np.ndarray:
-    U = np.zeros((len(X) - 1, NU))
-    U[:, 0 : model.N_INPUT] = np.diff(X[:, 18:24], axis=0) / dt
-    U[:, model.N_INPUT] = np.diff(X[:, IX_THETA_RATE]) / dt
-    return U
+def _inputs(xs: np.ndarray, dt: float) -> np.ndarray:
+    us = np.zeros((len(xs) - 1, NU))
+    us[:, U.snap] = np.diff(xs[:, STATE.jerks], axis=0) / dt
+    us[:, U.progress_acceleration] = np.diff(xs[:, X.theta_rate]) / dt
+    return us
 
 
 def _clip_pitch(pitch: np.ndarray, shot: Shot) -> np.ndarray:
@@ -135,55 +128,52 @@ def limited_profile(ref: PiecewiseCubic, shot: Shot, N: int, options, n_grid: in
     return t, theta, np.maximum(theta_rate, 0.0), theta_acc
 
 
-def cold_guess(shot: Shot, method: str, ref: PiecewiseCubic, N: int, options, yaw0: float | None = None, profile=None):
-    """``(X (N+1, NX), U (N, NU))`` of a near time-optimal flight along the spline with the
-    method's reference orientation (see :func:`limited_profile`; ``profile`` is its result
-    when already computed)."""
-    t, th, th1, th2 = profile if profile is not None else limited_profile(ref, shot, N, options)
+def cold_guess(inst, yaw0: float | None = None):
+    """``(X (N+1, NX), U (N, NU))`` of a near time-optimal flight along the instance's path
+    with its method's reference orientation (see :func:`limited_profile`)."""
+    ref, shot, N = inst.reference, inst.shot, inst.options.N
+    t, th, th1, th2 = inst.profile
     T0 = float(t[-1])
-    r0, r1, r2 = (ref(th, nu)[:, 0:3] for nu in range(3))
+    r0, r1, r2 = (ref(th, nu)[:, 0:3] for nu in range(3))  # r_d and its θ-derivatives
     pos = r0
     vel = r1 * th1[:, None]
     acc = r2 * th1[:, None] ** 2 + r1 * th2[:, None]
     acc[0] = acc[-1] = 0.0
     jerk = np.gradient(acc, t, axis=0, edge_order=2)
     jerk[0] = jerk[-1] = 0.0
-    yaw, pitch = orientation_reference(method, ref, th, pos)
+    yaw, pitch = orientation_reference(inst, th, pos)
     yaw = geometry.unwrap_angles(yaw)
     if yaw0 is not None:  # keep the guess on the branch of the initial heading
         yaw = yaw + 2 * np.pi * np.round((yaw0 - yaw[0]) / (2 * np.pi))
-    X = np.zeros((N + 1, NX))
-    X[:, : model.N_STATE] = _states(t, pos, vel, acc, jerk, yaw, _clip_pitch(pitch, shot))
-    X[:, IX_THETA], X[:, IX_THETA_RATE], X[:, IX_T] = th, th1, T0
-    return X, _inputs(X, T0 / N)
+    xs = np.zeros((N + 1, NX))
+    xs[:, X.state] = _states(t, pos, vel, acc, jerk, yaw, _clip_pitch(pitch, shot))
+    xs[:, X.theta], xs[:, X.theta_rate], xs[:, X.end_time] = th, th1, T0
+    return xs, _inputs(xs, T0 / N)
 
 
-def guess_from_trajectory(traj: Trajectory, shot: Shot, method: str, ref: PiecewiseCubic, N: int, keep_orientation: bool):
+def guess_from_trajectory(traj: Trajectory, inst, keep_orientation: bool):
     """``(X, U)`` from a previous trajectory (resampled to N stages, progress rescaled to the
     new path length). Unless ``keep_orientation``, the camera angles are replaced by the
     method's reference orientation along the previous positions."""
-    L = float(ref.breaks[-1])
+    N, L = inst.options.N, inst.length
     T = traj.end_time
     t = np.linspace(traj.t[0], traj.t[-1], N + 1)
     # the same horizon: the stages themselves (sampling them would only cost time)
     smp = traj if traj.n_stages == N else traj.sample(t)
     scale = L / max(float(traj.theta[-1]), 1e-9)
-    X = np.zeros((N + 1, NX))
-    X[:, : model.N_STATE] = smp.states
-    X[:, IX_THETA] = np.clip(smp.theta * scale, 0.0, L)
-    X[:, IX_THETA_RATE] = np.maximum(smp.theta_rate * scale, 0.0)
-    X[:, IX_T] = T
+    xs = np.zeros((N + 1, NX))
+    xs[:, X.state] = smp.states
+    xs[:, X.theta] = np.clip(smp.theta * scale, 0.0, L)
+    xs[:, X.theta_rate] = np.maximum(smp.theta_rate * scale, 0.0)
+    xs[:, X.end_time] = T
     if not keep_orientation:
-        yaw, pitch = orientation_reference(method, ref, X[:, IX_THETA], smp.position)
-        tt = t - t[0]
-        s = _states(tt, smp.position, smp.velocity, smp.acceleration, smp.jerk, yaw, _clip_pitch(pitch, shot))
-        X[:, 3:6] = s[:, 3:6]
-        X[:, 9:12] = s[:, 9:12]
-        X[:, 15:18] = s[:, 15:18]
-        X[:, 21:24] = s[:, 21:24]
+        yaw, pitch = orientation_reference(inst, xs[:, X.theta], smp.position)
+        s = _states(t - t[0], smp.position, smp.velocity, smp.acceleration, smp.jerk, yaw, _clip_pitch(pitch, inst.shot))
+        for block in ("angles", "angular_rates", "angular_acceleration", "jerk_angular"):
+            xs[:, getattr(STATE, block)] = s[:, getattr(STATE, block)]
     if traj.n_stages == N and keep_orientation:
-        U = np.zeros((N, NU))
-        U[:, : model.N_INPUT] = traj.inputs
-        U[:, model.N_INPUT] = traj.progress_input * scale
-        return X, U
-    return X, _inputs(X, T / N)
+        us = np.zeros((N, NU))
+        us[:, U.snap] = traj.inputs
+        us[:, U.progress_acceleration] = traj.progress_input * scale
+        return xs, us
+    return xs, _inputs(xs, T / N)

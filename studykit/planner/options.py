@@ -6,8 +6,8 @@ import dataclasses
 import math
 from typing import Any
 
-from ..errors import PlanningError
-from . import composition
+from ..errors import PlannerArgumentError
+from ..framing import composition
 
 __all__ = ["PlannerOptions", "SOLVERS", "STRUCTURAL_FIELDS"]
 
@@ -64,8 +64,8 @@ class PlannerOptions:
     angle_scale_rad: float = 0.02
     safe_frame_margin: float = 0.05
 
-    # progress dynamics (Eq. 15): θ̈ = v, |v| <= v_max, 0 <= θ̇ <= progress_rate_max
-    v_max: float = 10.0  # m/s²
+    # progress dynamics (Eq. 15): θ̈ = v, |v| <= max_progress_acceleration, 0 <= θ̇ <= progress_rate_max
+    max_progress_acceleration: float = 10.0  # m/s²
     progress_rate_max: float | None = None  # m/s; None: 1.5 × the shot's max_speed
 
     # horizon: end time bounds (s) and the initial guess's cruise speed
@@ -100,7 +100,7 @@ class PlannerOptions:
 
     def __post_init__(self) -> None:
         def fail(name: str, expected: str) -> None:
-            raise PlanningError(f"PlannerOptions.{name} must be {expected}, got {getattr(self, name)!r}")
+            raise PlannerArgumentError(f"PlannerOptions.{name} must be {expected}, got {getattr(self, name)!r}")
 
         if not isinstance(self.N, int) or isinstance(self.N, bool) or self.N < 5:
             fail("N", "an integer >= 5")
@@ -127,7 +127,7 @@ class PlannerOptions:
                     fail(f.name, "a finite number")
         positive = [
             "tol", "constr_viol_tol", "mu_init", "warm_mu_init", "warm_tol", "framing_scale_rad", "visibility_scale", "angle_scale_rad",
-            "v_max", "min_end_time", "cruise_speed", "max_angle_change", "lookat_default_distance",
+            "max_progress_acceleration", "min_end_time", "cruise_speed", "max_angle_change", "lookat_default_distance",
             "max_violation",
         ]
         for name in positive:

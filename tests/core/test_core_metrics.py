@@ -7,7 +7,8 @@ import pytest
 
 from studykit import Keyframe, Shot, Target, Trajectory, geometry, metrics, model
 from studykit.errors import ShotError
-from studykit.planner import reference, terms
+from studykit.framing import reference
+from studykit.planner import terms
 
 FPS = 10.0
 

@@ -17,7 +17,8 @@ from hypothesis import strategies as st
 from studykit import Keyframe, Shot, Target, Trajectory, geometry, metrics, model
 from studykit.model import VehicleLimits
 from studykit.errors import PlanningError, StudykitWarning
-from studykit.planner import PlannerOptions, checks, plan, reference, terms
+from studykit.framing import reference
+from studykit.planner import PlannerOptions, ProblemInstance, checks, plan, terms
 from studykit.planner import unframeable_keyframes
 
 FOV = math.radians(50.0)
@@ -162,14 +163,15 @@ def test_between_stage_violation_raises_with_quantity_time_and_hint(tower_shot):
         theta_rate=[0.0, 0.0], progress_input=[0.0], method="ours", shot=tower_shot,
     )
     opts = PlannerOptions(N=30)
+    inst = ProblemInstance(tower_shot, "ours", opts)
     with pytest.raises(
         PlanningError,
-        match=r"shot 'tower', method 'ours': between stages the speed exceeds its limit by 33\.3% at t = 8\.0 s "
-        r"\(stages of 16\.00 s; .*also after re-solving.*\); raise PlannerOptions.N \(now 30\)",
+        match=r"shot 'tower', method 'ours': between stages the speed \(16 m/s against 12\) exceeds its limit by 33\.3% at "
+        r"t = 8\.0 s \(stages of 16\.00 s; .*also after re-solving.*\); raise PlannerOptions.N \(now 30\)",
     ):
-        checks.require_within_limits(traj, opts, remedy="re-solving with limit_margin 0.3 failed")
+        inst.require_within_limits(traj, remedy="re-solving with limit_margin 0.3 failed")
     relaxed = tower_shot.replace(limits=VehicleLimits(max_speed=17.0))
-    ok = checks.require_within_limits(traj.replace(shot=relaxed), opts)
+    ok = ProblemInstance(relaxed, "ours", opts).require_within_limits(traj.replace(shot=relaxed))
     assert ok["worst_quantity"] == "speed" and ok["worst_violation"] == pytest.approx(16 / 17 - 1)
 
 

@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 from studykit import Keyframe, Shot, Target, metrics, model
-from studykit.errors import PlanningError, ShotError
-from studykit.planner import PlannerOptions, build_count, plan, reference
+from studykit.errors import PlannerArgumentError, PlanningError, ShotError
+from studykit.framing import reference
+from studykit.planner import PlannerOptions, build_count, plan
 from studykit.datasets.planner_shots import scene_of
 from studykit.shot import METHODS
 
@@ -125,21 +126,27 @@ def test_ang_needs_no_targets(options):
         plan(Shot(keyframes=kfs), "ours", options)
 
 
-def test_bad_arguments(two_target_shot):
-    with pytest.raises(PlanningError, match="method must be one of"):
-        plan(two_target_shot, "orbit")
-    with pytest.raises(PlanningError, match="PlannerOptions.N must be an integer >= 5"):
-        PlannerOptions(N=2)
-    with pytest.raises(PlanningError, match="PlannerOptions.rule must be one of"):
-        PlannerOptions(rule="fifths")
-    with pytest.raises(PlanningError, match="PlannerOptions.solver"):
-        PlannerOptions(solver="snopt")
-    with pytest.raises(PlanningError, match="PlannerOptions.w_jerk must be >= 0"):
-        PlannerOptions(w_jerk=-1.0)
-    with pytest.raises(PlanningError, match="shot must be a studykit Shot"):
-        plan({"keyframes": []})
-    with pytest.raises(PlanningError, match="warm_start must be a Trajectory"):
-        plan(two_target_shot, "ang", PlannerOptions(N=30), warm_start="previous")
+@pytest.mark.parametrize(
+    "call, message",
+    [
+        (lambda shot: plan(shot, "orbit"), r"method must be one of \['ours', 'ours-cf', 'ang', 'lookat'.*got 'orbit'"),
+        (lambda shot: plan(shot, 3), "method must be a string"),
+        (lambda shot: PlannerOptions(N=2), "PlannerOptions.N must be an integer >= 5"),
+        (lambda shot: PlannerOptions(rule="fifths"), "PlannerOptions.rule must be one of"),
+        (lambda shot: PlannerOptions(solver="snopt"), "PlannerOptions.solver"),
+        (lambda shot: PlannerOptions(w_jerk=-1.0), "PlannerOptions.w_jerk must be >= 0"),
+        (lambda shot: PlannerOptions(max_progress_acceleration=0.0), "PlannerOptions.max_progress_acceleration must be > 0"),
+        (lambda shot: plan({"keyframes": []}), "shot must be a studykit Shot"),
+        (lambda shot: plan(shot, "ang", {"N": 30}), "options must be PlannerOptions"),
+        (lambda shot: plan(shot, "ang", PlannerOptions(N=30), warm_start="previous"), "warm_start must be a Trajectory"),
+        (lambda shot: plan(shot, "lookat", PlannerOptions(N=30), ray_cast="scene"), "ray_cast must be a callable"),
+        (lambda shot: plan(shot, "lookat", PlannerOptions(N=30), scene="riverside"), "scene must be a studykit.scene.Scene"),
+    ],
+)
+def test_bad_arguments_are_value_errors_naming_the_argument(two_target_shot, call, message):
+    with pytest.raises(PlannerArgumentError, match=message) as info:
+        call(two_target_shot)
+    assert isinstance(info.value, ValueError) and not isinstance(info.value, PlanningError)
 
 
 def test_infeasible_shot_names_shot_method_and_status():

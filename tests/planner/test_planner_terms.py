@@ -11,7 +11,8 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from studykit import Keyframe, Shot, Target, geometry, metrics
-from studykit.planner import composition, reference, terms
+from studykit.framing import composition, reference
+from studykit.planner import terms
 
 FOV, ASPECT = math.radians(50), 16 / 9
 TY = math.tan(FOV / 2)

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from studykit import geometry
 from studykit.errors import ShotError
-from studykit.planner import composition, desired_screen
+from studykit.framing import composition, desired_screen
 
 FOV, ASPECT = math.radians(50), 16 / 9
 uv_st = st.tuples(st.floats(-1, 1), st.floats(-1, 1))

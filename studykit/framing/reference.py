@@ -1,11 +1,17 @@
-"""Reference functions of progress θ: the chord-length path spline and the method references.
+"""Reference functions of progress θ: the chord-length path spline and the framing references.
 
-Everything here is NumPy; :class:`PiecewiseCubic` also evaluates inside CasADi expressions
+They describe what a shot asks for, independent of who flies it: the planner optimises
+against them and :mod:`studykit.metrics` measures any trajectory (planned, flown, imported)
+against them. Everything here is NumPy; :class:`PiecewiseCubic` also evaluates inside CasADi expressions
 (with exact derivatives) from *padded parameter vectors*, so that one built solver serves
 every shot with up to ``capacity`` keyframes.
 
 * ``r_d(θ)`` (3,): cubic spline (natural end conditions) through the keyframe positions with
-  chord-length knots ``θ_j = Σ_{i<j} ‖p_{i+1} − p_i‖``, ``θ ∈ [0, L]``.
+  chord-length knots ``θ_j = Σ_{i<j} ‖p_{i+1} − p_i‖``, ``θ ∈ [0, L]``. A :class:`Route` may
+  add *via-points* between two keyframes (e.g. around an obstacle): the spline then passes
+  through keyframes and via-points on the chord-length knots of all of them, the keyframes
+  stay knots, and the other references are interpolated over the keyframes' knots on that
+  route (:attr:`Route.keyframe_knots`).
 * ``f_t(θ)`` (5,) = ``[p_t, r_t, h_t]``: the keyframes' targets, shape-preserving (PCHIP)
   interpolation on the same knots — no overshoot between two keyframes on the same target.
 * ``v_d(θ)`` (3,): the snapped camera-to-target view directions of the keyframes (paper
@@ -13,6 +19,9 @@ every shot with up to ``capacity`` keyframes.
   cost normalises it.
 * ``ang``: the keyframes' unwrapped camera yaw and pitch, PCHIP-interpolated.
 * ``lookat``: the points where the keyframes' centre rays hit the scene, PCHIP-interpolated.
+
+Every keyframe reference takes ``knots`` (K,), the progress of each keyframe; the default is
+:func:`chord_knots` of the keyframe positions (no via-points).
 """
 
 from __future__ import annotations
@@ -30,6 +39,8 @@ from . import composition
 
 __all__ = [
     "PiecewiseCubic",
+    "Route",
+    "route",
     "chord_knots",
     "path_spline",
     "target_spline",
@@ -102,6 +113,24 @@ class PiecewiseCubic:
             raise PlanningError("internal: references on different knots cannot be stacked")
         return PiecewiseCubic(self.breaks, np.concatenate([self.coeffs, other.coeffs], axis=2))
 
+    def refine(self, breaks) -> "PiecewiseCubic":
+        """The same function on ``breaks`` (a superset of :attr:`breaks`, same ends): each
+        piece re-expanded about the new break points (Taylor shift of the cubic), so that it
+        can be stacked with a spline on more knots."""
+        new = np.asarray(breaks, dtype=float)
+        if np.array_equal(new, self.breaks):
+            return self
+        if not (np.isclose(new[0], self.breaks[0]) and np.isclose(new[-1], self.breaks[-1])) or not np.all(
+            np.isin(self.breaks, new)
+        ):
+            raise PlanningError("internal: refine needs a superset of the breaks with the same ends")
+        x0 = new[:-1]
+        i = np.clip(np.searchsorted(self.breaks, x0, side="right") - 1, 0, self.n_segments - 1)
+        d = (x0 - self.breaks[i])[:, None]
+        a3, a2, a1, a0 = (self.coeffs[m, i, :] for m in range(4))
+        coeffs = np.stack([a3, 3 * a3 * d + a2, (3 * a3 * d + 2 * a2) * d + a1, ((a3 * d + a2) * d + a1) * d + a0])
+        return PiecewiseCubic(new, coeffs)
+
     # -- padded parameter form for CasADi -------------------------------------------------
     def padded(self, capacity: int) -> tuple[np.ndarray, np.ndarray]:
         """``(starts (capacity-1,), coeffs (4, capacity-1, C))``: segment starts and
@@ -167,14 +196,69 @@ def chord_knots(positions) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
 
 
-def path_spline(shot: Shot) -> PiecewiseCubic:
-    """``r_d(θ)`` (3 channels): natural cubic spline through the keyframe positions."""
-    knots = chord_knots(shot.positions)
-    return PiecewiseCubic.from_ppoly(CubicSpline(knots, shot.positions, axis=0, bc_type="natural"))
+@dataclasses.dataclass(frozen=True, eq=False)
+class Route:
+    """The points the reference path passes through: ``points`` (M, 3) m — the keyframes and
+    any via-points between them, in order — their chord-length ``knots`` (M,) m and
+    ``keyframe_index`` (K,), where each keyframe sits in ``points``."""
+
+    points: np.ndarray
+    knots: np.ndarray
+    keyframe_index: np.ndarray
+
+    @property
+    def keyframe_knots(self) -> np.ndarray:
+        """Progress θ (K,) m of each keyframe on this route."""
+        return self.knots[self.keyframe_index]
+
+    @property
+    def length(self) -> float:
+        return float(self.knots[-1])
+
+
+def route(shot: Shot, via=None) -> Route:
+    """The :class:`Route` of ``shot``: its keyframes, with ``via`` — a mapping ``{j: points
+    (n_j, 3)}`` of extra points the path passes between keyframe ``j`` and ``j + 1`` — in
+    between. Without via-points the knots are :func:`chord_knots` of the keyframes."""
+    kf = np.asarray(shot.positions, dtype=float)
+    via = {} if via is None else dict(via)
+    K = len(kf)
+    bad = [j for j in via if not isinstance(j, (int, np.integer)) or not 0 <= int(j) < K - 1]
+    if bad:
+        raise PlanningError(f"shot {shot.shot_id!r}: via-points given for segment(s) {bad}; segments are 0..{K - 2}")
+    points, index = [kf[0]], [0]
+    for j in range(K - 1):
+        extra = np.asarray(via.get(j, np.zeros((0, 3))), dtype=float).reshape(-1, 3)
+        if not np.all(np.isfinite(extra)):
+            raise PlanningError(f"shot {shot.shot_id!r}: via-points of segment {j} must be finite")
+        points.extend(extra)
+        points.append(kf[j + 1])
+        index.append(len(points) - 1)
+    pts = np.asarray(points)
+    knots = chord_knots(pts)
+    if np.any(np.diff(knots) <= 1e-9):
+        raise PlanningError(f"shot {shot.shot_id!r}: two consecutive route points coincide (keyframes or via-points)")
+    return Route(points=pts, knots=knots, keyframe_index=np.asarray(index))
+
+
+def path_spline(shot: Shot, route_: Route | None = None) -> PiecewiseCubic:
+    """``r_d(θ)`` (3 channels): natural cubic spline through the keyframe positions (and the
+    via-points of ``route_``, when given) on their chord-length knots."""
+    r = route_ if route_ is not None else route(shot)
+    return PiecewiseCubic.from_ppoly(CubicSpline(r.knots, r.points, axis=0, bc_type="natural"))
 
 
 def _pchip(knots: np.ndarray, values: np.ndarray) -> PiecewiseCubic:
     return PiecewiseCubic.from_ppoly(PchipInterpolator(knots, values, axis=0))
+
+
+def _knots(shot: Shot, knots) -> np.ndarray:
+    if knots is None:
+        return chord_knots(shot.positions)
+    k = np.asarray(knots, dtype=float)
+    if k.shape != (len(shot.keyframes),) or np.any(np.diff(k) <= 0):
+        raise PlanningError(f"shot {shot.shot_id!r}: keyframe knots must be {len(shot.keyframes)} increasing numbers, got {k.tolist()}")
+    return k
 
 
 def _require_targets(shot: Shot, method: str) -> None:
@@ -186,13 +270,13 @@ def _require_targets(shot: Shot, method: str) -> None:
         )
 
 
-def target_spline(shot: Shot, size_scales=None) -> PiecewiseCubic:
+def target_spline(shot: Shot, size_scales=None, knots=None) -> PiecewiseCubic:
     """``f_t(θ) = [p_t, r_t, h_t]`` (5 channels) through the keyframes' targets.
 
     ``size_scales`` (K,), optional: factors on each keyframe's target radius and height (the
     planner shrinks targets that cannot be framed whole from their keyframe)."""
     _require_targets(shot, "ours")
-    knots = chord_knots(shot.positions)
+    knots = _knots(shot, knots)
     values = np.stack([kf.target.vector for kf in shot.keyframes])
     if size_scales is not None:
         scales = np.asarray(size_scales, float)
@@ -224,16 +308,16 @@ def keyframe_directions(shot: Shot, rule: str = "thirds") -> np.ndarray:
     return np.stack(out)
 
 
-def direction_spline(shot: Shot, rule: str = "thirds") -> PiecewiseCubic:
+def direction_spline(shot: Shot, rule: str = "thirds", knots=None) -> PiecewiseCubic:
     """``v_d(θ)`` (3 channels): interpolated snapped view directions (not normalised)."""
-    return _pchip(chord_knots(shot.positions), keyframe_directions(shot, rule))
+    return _pchip(_knots(shot, knots), keyframe_directions(shot, rule))
 
 
-def angle_spline(shot: Shot) -> PiecewiseCubic:
+def angle_spline(shot: Shot, knots=None) -> PiecewiseCubic:
     """Keyframe camera yaw (unwrapped) and pitch (2 channels, rad) over θ (the ANG baseline)."""
     yaw = geometry.unwrap_angles([kf.yaw for kf in shot.keyframes])
     pitch = np.array([kf.pitch for kf in shot.keyframes])
-    return _pchip(chord_knots(shot.positions), np.stack([yaw, pitch], axis=1))
+    return _pchip(_knots(shot, knots), np.stack([yaw, pitch], axis=1))
 
 
 def lookat_points(shot: Shot, ray_cast: RayCast | None, default_distance: float) -> np.ndarray:
@@ -259,9 +343,9 @@ def lookat_points(shot: Shot, ray_cast: RayCast | None, default_distance: float)
     return np.where(bad[:, None], fallback, hits)
 
 
-def lookat_spline(shot: Shot, ray_cast: RayCast | None, default_distance: float) -> PiecewiseCubic:
+def lookat_spline(shot: Shot, ray_cast: RayCast | None, default_distance: float, knots=None) -> PiecewiseCubic:
     """Look-at points ``ℓ(θ)`` (3 channels) of the LOOK-AT baseline."""
-    return _pchip(chord_knots(shot.positions), lookat_points(shot, ray_cast, default_distance))
+    return _pchip(_knots(shot, knots), lookat_points(shot, ray_cast, default_distance))
 
 
 def total_length(shot: Shot) -> float:

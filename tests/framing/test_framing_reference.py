@@ -7,7 +7,7 @@ import pytest
 
 from studykit import Keyframe, Shot, Target, geometry
 from studykit.errors import PlanningError, ShotError
-from studykit.planner import reference
+from studykit.framing import reference
 
 
 def test_path_spline_interpolates_keyframes_at_chord_knots(two_target_shot):
