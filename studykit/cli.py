@@ -233,14 +233,16 @@ def _shots_table(shots):
 
 
 def _methods() -> tuple[str, ...]:
-    from .shot import METHODS
+    from .planner import methods
 
-    return tuple(METHODS)
+    return methods()
 
 
 def _needs_targets(method: str) -> bool:
     """Whether ``method`` frames the keyframes' targets (LOOK-AT and ANG need none)."""
-    return method in ("ours", "ours-cf")
+    from .planner.registry import get
+
+    return get(method).needs_targets
 
 
 def register(sub) -> None:

@@ -154,7 +154,9 @@ def register(subparsers) -> None:
     p = sub.add_parser("plan", help="plan every shot with every method")
     p.add_argument("sources", nargs="+", type=Path, help="session folders, session files or shot files")
     p.add_argument("-o", "--out", type=Path, required=True, help="folder for <shot_id>/<method>.csv|.json")
-    p.add_argument("--methods", nargs="+", default=["ours", "ours-cf", "ang", "lookat"], choices=["ours", "ours-cf", "ang", "lookat"])
+    from ..planner import methods
+
+    p.add_argument("--methods", nargs="+", default=list(methods()), choices=list(methods()))
     p.add_argument("--N", type=int, default=100, help="planner horizon in stages (default 100)")
     p.add_argument("--rule", default="thirds", help="composition rule (thirds, thirds-lines, golden, keep)")
     p.add_argument("--scene", default=None, help="scene for LOOK-AT's ray casts (default: each shot's own scene)")

@@ -43,12 +43,13 @@ def plan_job(shot, method: str, options=None, scene: str | None = None, name: st
     """A :class:`Job` planning ``shot`` with ``method`` (``options``: ``PlannerOptions`` or
     ``None``; ``scene``: a reference :func:`studykit.scene.load_scene` resolves in the worker,
     whose ``center_ray_cast`` the LOOK-AT baseline uses). Named ``<shot_id>/<method>``."""
-    from ..shot import METHODS, Shot
+    from ..planner import methods
+    from ..shot import Shot
 
     if not isinstance(shot, Shot):
         raise BatchError(f"plan_job: shot must be a studykit.Shot, got {type(shot).__name__}")
-    if method not in METHODS:
-        raise BatchError(f"plan_job: shot {shot.shot_id!r}: unknown method {method!r}; expected one of {list(METHODS)}")
+    if method not in methods():
+        raise BatchError(f"plan_job: shot {shot.shot_id!r}: unknown method {method!r}; expected one of {list(methods())}")
     code = PLANNER_CODE + (("studykit.scene",) if scene is not None else ())
     return Job(
         name=name or f"{shot.shot_id}/{method}",

@@ -41,7 +41,7 @@ Where each part lives (the code reads like the list above):
   ``studykit.model.STATE``/``INPUT``);
 * :mod:`.rows` — every path constraint as one named row ``(name, expression, lower, upper)``:
   the NLP bounds, the check between the stages and its error message come from it;
-* :mod:`.costs` — the base cost terms as declarations; :mod:`.methods` — the methods as
+* :mod:`.costs` — the base cost terms as declarations; :mod:`.registry` — the methods as
   classes in one registry (:func:`methods` lists them; adding one is one class);
 * :mod:`.instance` — one problem instance per plan: the references, scales, parameters and
   bounds derived once; extensions (extra rows, terms, parameter blocks, cache-key data) and
@@ -62,7 +62,7 @@ from ..framing.composition import RULES, desired_screen
 from .core import plan, solver_stats, unframeable_keyframes
 from .costs import CostTerm
 from .instance import Extension, ProblemInstance
-from .methods import METHODS, Method, methods, register
+from .registry import METHODS, Method, methods, register, unregister
 from .options import PlannerOptions
 from .problem import build_count, clear_cache
 from .rows import BoundContext, PathRow
@@ -76,6 +76,7 @@ __all__ = [
     "methods",
     "Method",
     "register",
+    "unregister",
     "PathRow",
     "BoundContext",
     "CostTerm",

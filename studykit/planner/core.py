@@ -17,7 +17,7 @@ import numpy as np
 from ..errors import PlannerArgumentError, PlanningError, StudykitWarning
 from ..framing import reference
 from ..shot import Shot, Trajectory
-from . import checks, methods
+from . import checks, registry
 from .guess import cold_guess, guess_from_trajectory
 from .instance import ProblemInstance
 from .layout import U, X
@@ -65,7 +65,7 @@ def plan(
     """
     if not isinstance(shot, Shot):
         raise PlannerArgumentError(f"plan: shot must be a studykit Shot, got {type(shot).__name__}")
-    chosen = methods.get(method)
+    chosen = registry.get(method)
     options = options if options is not None else PlannerOptions()
     if not isinstance(options, PlannerOptions):
         raise PlannerArgumentError(f"plan: options must be PlannerOptions or None, got {type(options).__name__}")

@@ -19,7 +19,7 @@ The base terms of every method::
     progress      v²                       w_progress     stages only
 
 with ``ε = r − r_d(θ)`` split along the path tangent ``r_d'(θ)`` into lag ``ε_l`` and contour
-``ε_c``. A method adds its orientation terms (:mod:`studykit.planner.methods`); another module
+``ε_c``. A method adds its orientation terms (:mod:`studykit.planner.registry`); another module
 may add terms of its own (e.g. a scene's occlusion penalty) through the problem instance.
 """
 

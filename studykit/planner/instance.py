@@ -27,7 +27,7 @@ from ..errors import PlanningError
 from ..framing import reference
 from ..model import STATE
 from ..shot import Shot
-from . import costs, methods, rows, terms
+from . import costs, registry, rows, terms
 from .guess import limited_profile
 from .layout import NU, U, X
 from .problem import BuiltProblem, ProblemSpec, get_problem
@@ -54,14 +54,14 @@ class Extension:
 
 
 class ProblemInstance:
-    """``shot`` planned with ``method`` (name or :class:`~studykit.planner.methods.Method`)
+    """``shot`` planned with ``method`` (name or :class:`~studykit.planner.registry.Method`)
     under ``options``. ``ray_cast``: LOOK-AT's centre-ray hits; ``target_scales`` (K,): size
     factors of unframeable targets (methods that fit targets); ``extensions``: see the module
     docstring; ``via``: via-points of the reference path by keyframe segment."""
 
     def __init__(self, shot: Shot, method, options, *, ray_cast=None, target_scales=None, extensions: Sequence = (), via=None):
         self.shot = shot
-        self.method = methods.get(method)
+        self.method = registry.get(method)
         self.options = options
         self.ray_cast = ray_cast
         self.target_scales = target_scales if self.method.fits_targets else None

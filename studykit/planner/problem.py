@@ -8,7 +8,7 @@ for IPOPT)::
 Constraints in stage order: the gap ``X_{k+1} − F(X_k, U_k) = 0`` of stage ``k`` followed by
 its rows of the path-constraint table (:mod:`.rows`); then the terminal rows at ``X_N``. The
 objective is the sum of the declared cost terms (:mod:`.costs`, the method's own in
-:mod:`.methods`) over the stages. Everything that varies between shots — spline coefficients,
+:mod:`.registry`) over the stages. Everything that varies between shots — spline coefficients,
 weights, the safe-frame normals, an extension's data — is the parameter vector ``P``; bounds
 carry the limits, the initial state and the terminal conditions. So a new shot, new weights or
 new limits never rebuild the problem.
@@ -22,6 +22,7 @@ the keyframe capacity and the options' structural fields.
 from __future__ import annotations
 
 import dataclasses
+import re
 import threading
 import time
 
@@ -42,6 +43,11 @@ _RUNNING = ("running_per_stage", "running_per_s")
 _lock = threading.Lock()
 _cache: dict[tuple, "BuiltProblem"] = {}
 _builds = 0
+
+
+def _ident(name: str) -> str:
+    """``name`` as a CasADi function-name part (letters, digits, single underscores)."""
+    return re.sub(r"_+", "_", re.sub(r"[^A-Za-z0-9]", "_", name)).strip("_") or "method"
 
 
 def build_count() -> int:
@@ -197,7 +203,7 @@ class BuiltProblem:
             opts["structure_detection"] = "auto"
             opts["equality"] = equality
         self.nlp = nlp
-        self.solver = ca.nlpsol(f"planner_{spec.structure}_{N}_{solver}", solver, nlp, opts)
+        self.solver = ca.nlpsol(f"planner_{_ident(spec.structure)}_{N}_{solver}", solver, nlp, opts)
         self.dynamics = F
         self.path = h
         self.path_terminal = hN
@@ -234,7 +240,7 @@ class BuiltProblem:
             import casadi as ca
 
             fns = {k: self.solver.get_function(n) for k, n in (("hess_lag", "nlp_hess_l"), ("jac_g", "nlp_jac_g"), ("grad_f", "nlp_grad_f"))}
-            name = f"planner_{self.spec.structure}_{self.N}_{self.solver_name}_warm"
+            name = f"planner_{_ident(self.spec.structure)}_{self.N}_{self.solver_name}_warm"
             self.warm_solver = ca.nlpsol(name, self.solver_name, self.nlp, {**self.warm_opts, **fns})
         return self.warm_solver
 
