@@ -220,5 +220,7 @@ def build_survey(
         min_age=min_age,
         root=out.parent.resolve(),
     )
+    # The output folder is created (`studykit survey build --out new/study.json`).
+    out.parent.mkdir(parents=True, exist_ok=True)
     save_definition(definition, out)
     return definition

@@ -59,6 +59,8 @@ def _serve(args: argparse.Namespace) -> int:
         access_log=args.access_log,
         timeout_keep_alive=30,
         backlog=2048,
+        # No WebSocket routes: do not import a WebSocket library at start-up (restart time).
+        ws="none",
     )
     return 0
 

@@ -24,6 +24,7 @@ import dataclasses
 import hashlib
 import json
 import os
+import sys
 from collections.abc import Callable, Mapping, Sequence
 from functools import lru_cache
 from pathlib import Path
@@ -197,14 +198,35 @@ def _json_path(path: Sequence[Any]) -> str:
     return out
 
 
+#: Optional format checkers jsonschema imports when they are installed. rfc3987_syntax alone
+#: builds a grammar for seconds of CPU at import (measured: 3-5 s; it made every survey
+#: server start take that long). The definition schema has no "format" keyword, so none of
+#: them is needed here.
+_FORMAT_MODULES = ("rfc3987_syntax", "rfc3987", "rfc3986_validator", "rfc3339_validator", "isoduration",
+                   "uri_template", "webcolors", "jsonpointer", "fqdn", "idna")
+
+
+def _jsonschema():
+    """The jsonschema module, imported without its optional format checkers if this
+    process has not imported it yet (they stay importable for anyone else afterwards)."""
+    if "jsonschema" not in sys.modules:
+        blocked = [name for name in _FORMAT_MODULES if name not in sys.modules]
+        sys.modules.update(dict.fromkeys(blocked))  # None: "import x" raises ImportError
+        try:
+            import jsonschema  # noqa: F401 - cached in sys.modules for the return below
+        finally:
+            for name in blocked:
+                if sys.modules.get(name, ...) is None:
+                    del sys.modules[name]
+    return sys.modules["jsonschema"]
+
+
 def validate_definition(data: Any, origin: str = "study definition") -> None:
     """Check ``data`` against the schema and the rules a schema cannot express.
 
     Raises :class:`SurveyError` listing every problem with its JSON path.
     """
-    import jsonschema
-
-    validator = jsonschema.Draft202012Validator(schema())
+    validator = _jsonschema().Draft202012Validator(schema())
     problems = [
         f"{_json_path(err.absolute_path)}: {err.message}"
         for err in sorted(validator.iter_errors(data), key=lambda e: list(map(str, e.absolute_path)))

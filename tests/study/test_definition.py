@@ -184,7 +184,7 @@ def test_cli_build_and_serve_report_errors(tmp_path, capsys):
     selection = tiny_selection(1)
     make_media(tmp_path / "media", selection)
     selection.to_csv(tmp_path / "selection.csv", index=False)
-    out = tmp_path / "study.json"
+    out = tmp_path / "new" / "folder" / "study.json"  # created by build (issue 17)
     args = ["survey", "build", str(tmp_path / "selection.csv"), "--media", str(tmp_path / "media"), "--out", str(out)]
     assert main([*args, "--seed", "5"]) == 0
     assert load_definition(out).study_seed == 5
