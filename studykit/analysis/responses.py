@@ -7,6 +7,7 @@ header) or, for a DataFrame given directly, its index labels.
 
 from __future__ import annotations
 
+import csv
 import os
 import warnings
 from collections.abc import Sequence
@@ -58,11 +59,12 @@ _MAX_LISTED = 8
 _MAX_AGE = 130
 
 
-def _row_names(labels: Sequence[object], *, from_file: bool) -> str:
-    """``'lines 2, 5 and 3 more'`` for CSV rows, ``'rows a, b'`` for DataFrame labels."""
+def _row_names(labels: Sequence[object], *, lines: Sequence[int] | None) -> str:
+    """``'lines 2, 5 and 3 more'`` for CSV rows (``lines``: the file line each row starts
+    on), ``'rows a, b'`` for DataFrame labels."""
     labels = list(labels)
-    if from_file:
-        shown = [str(int(label) + 2) for label in labels[:_MAX_LISTED]]
+    if lines is not None:
+        shown = [str(lines[int(label)]) for label in labels[:_MAX_LISTED]]
         noun = "line" if len(labels) == 1 else "lines"
     else:
         shown = [str(label) for label in labels[:_MAX_LISTED]]
@@ -71,20 +73,55 @@ def _row_names(labels: Sequence[object], *, from_file: bool) -> str:
     return f"{noun} {', '.join(shown)}{more}"
 
 
-def _read_csv(path: Path) -> pd.DataFrame:
+def _unique_names(header: list[str]) -> list[str]:
+    """Header names with repeats renamed ``name.1``, ``name.2`` (as pandas does)."""
+    seen: dict[str, int] = {}
+    out = []
+    for name in header:
+        k = seen.get(name, 0)
+        seen[name] = k + 1
+        out.append(name if k == 0 else f"{name}.{k}")
+    return out
+
+
+def _read_csv(path: Path) -> tuple[pd.DataFrame, np.ndarray]:
+    """The CSV as text columns, with the file line (1 = header) where each row starts.
+
+    Read with the csv module rather than pandas so that the line numbers are the file's: a
+    blank line or a quoted line break inside a field shifts every later row, and pandas'
+    row index cannot say where a row was.
+    """
     if not path.is_file():
         raise AnalysisError(
             f"{path}: response file not found; expected the survey's long-format CSV export"
         )
+    header: list[str] | None = None
+    rows: list[list[str]] = []
+    lines: list[int] = []
     try:
-        # Everything as text first: we parse each column ourselves to name the bad rows.
-        return pd.read_csv(
-            path, dtype=str, keep_default_na=False, na_filter=False, encoding="utf-8-sig"
-        )
-    except pd.errors.EmptyDataError:
-        raise AnalysisError(f"{path}: file is empty; expected a header line {','.join(COLUMNS)}") from None
-    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
+        with path.open(newline="", encoding="utf-8-sig") as handle:
+            reader = csv.reader(handle)
+            end = 0  # the last line of the previous record
+            for record in reader:
+                start, end = end + 1, reader.line_num
+                if not record or (len(record) == 1 and not record[0].strip()):
+                    continue  # a blank line: no row (pandas skips them too)
+                if header is None:
+                    header = [name.strip() for name in record]
+                    continue
+                if len(record) > len(header):
+                    raise AnalysisError(
+                        f"{path}: line {start} has {len(record)} fields; the header has "
+                        f"{len(header)} ({','.join(header)})"
+                    )
+                rows.append(record + [""] * (len(header) - len(record)))
+                lines.append(start)
+    except (csv.Error, UnicodeDecodeError) as exc:
         raise AnalysisError(f"{path}: not a readable UTF-8 CSV file ({exc})") from None
+    if header is None:
+        raise AnalysisError(f"{path}: file is empty; expected a header line {','.join(COLUMNS)}")
+    frame = pd.DataFrame(rows, columns=_unique_names(header), dtype=object)
+    return frame, np.asarray(lines, dtype=int)
 
 
 def _as_text(raw: pd.DataFrame) -> pd.DataFrame:
@@ -161,9 +198,9 @@ def _check_choices(
         )
 
 
-def _validate(text: pd.DataFrame, origin: str, *, from_file: bool) -> pd.DataFrame:
+def _validate(text: pd.DataFrame, origin: str, *, lines: np.ndarray | None) -> pd.DataFrame:
     def where(labels) -> str:
-        return _row_names(labels, from_file=from_file)
+        return _row_names(labels, lines=lines)
 
     missing_columns = [c for c in COLUMNS if c not in text.columns]
     if missing_columns:
@@ -318,17 +355,18 @@ def load_responses(
         With the number (and rows) of missing answers, which are kept as NaN.
     """
     if isinstance(source, pd.DataFrame):
-        origin, from_file = "responses DataFrame", False
+        origin, lines = "responses DataFrame", None
         text = _as_text(source)
         marked = bool(source.attrs.get("simulated", False))
     else:
         path = Path(source)
-        origin, from_file = str(path), True
-        text = _as_text(_read_csv(path))
+        raw, lines = _read_csv(path)
+        origin = str(path)
+        text = _as_text(raw)
         marked = False
     if text.empty:
         raise AnalysisError(f"{origin}: contains no responses (no rows under the header)")
-    out = _validate(text, origin, from_file=from_file)
+    out = _validate(text, origin, lines=lines)
     if simulated is None:
         simulated = marked or bool(out["participant"].str.startswith(SIMULATED_PREFIX).all())
     out.attrs = dict(source.attrs) if isinstance(source, pd.DataFrame) else {}

@@ -10,6 +10,8 @@ import pytest
 
 from studykit.analysis import COLUMNS, load_responses, score, simulate_responses, write_responses
 from studykit.errors import AnalysisError, StudykitWarning
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 
 def test_valid_file_loads_with_typed_columns(write_csv, small_rows):
@@ -161,3 +163,67 @@ def test_schema_document_matches_the_loader(tmp_path):
     # The document says: +1 (right side, answer 4), +1 (left side, answer 2), missing.
     scores = score(df)["score"].tolist()
     assert scores[:2] == [1.0, 1.0] and np.isnan(scores[2])
+
+
+def _lines_with(path: Path, after_line: int, insert: str) -> Path:
+    """The CSV at ``path`` with ``insert`` placed after file line ``after_line``."""
+    lines = path.read_text(encoding="utf-8").splitlines(keepends=True)
+    path.write_text("".join(lines[:after_line]) + insert + "".join(lines[after_line:]), encoding="utf-8")
+    return path
+
+
+def test_blank_lines_do_not_shift_the_named_line(write_csv, small_rows):
+    # Issue 14: the line named was the row index + 2, wrong after a blank line.
+    small_rows[2]["answer"] = "9"  # the third data row: file line 4 before the blank lines
+    path = _lines_with(write_csv(small_rows), 2, "\n\n")  # two blank lines after line 2
+    with pytest.raises(AnalysisError, match=r"answer: outside 1–5 at line 6 \(got '9'\)"):
+        load_responses(path)
+
+
+def test_a_quoted_line_break_does_not_shift_the_named_line(write_csv, small_rows):
+    # A gender answer typed with a line break: one CSV record over two file lines.
+    small_rows[0]["gender"] = "prefer\nnot to say"
+    small_rows[1]["gender"] = "prefer\nnot to say"
+    small_rows[3]["answer"] = "x"
+    # header 1, rows 0 and 1 on lines 2–3 and 4–5, row 2 on line 6, row 3 on line 7
+    with pytest.raises(AnalysisError, match=r"answer: not a number at line 7 \(got 'x'\)"):
+        load_responses(write_csv(small_rows))
+
+
+def test_more_fields_than_the_header_names_the_line(write_csv, small_rows):
+    path = _lines_with(write_csv(small_rows), 3, "p9,INTENT,ang-1,s,ang,ours,3,,,,,,,extra\n")
+    with pytest.raises(AnalysisError, match=r"line 4 has 14 fields; the header has 13"):
+        load_responses(path)
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(blank_after=st.lists(st.integers(0, 2), min_size=5, max_size=5), bad=st.integers(0, 3),
+       broken=st.lists(st.booleans(), min_size=4, max_size=4))
+def test_named_line_is_where_the_bad_row_is(tmp_path, small_rows, blank_after, bad, broken):
+    """Whatever blank lines and quoted line breaks come before it, the line named is the
+    one where the bad row starts."""
+    import csv
+    import io
+
+    rows = [dict(r) for r in small_rows]
+    for r, b in zip(rows, broken):
+        if b:
+            r["gender"] = "line one\nline two"
+    rows[bad]["answer"] = "7"
+    out = io.StringIO()
+    writer = csv.DictWriter(out, fieldnames=list(COLUMNS), lineterminator="\n")
+    writer.writeheader()
+    start = {}
+    line = out.getvalue().count("\n") + blank_after[0]  # the last line written: header, blanks
+    out.write("\n" * blank_after[0])
+    for k, r in enumerate(rows):
+        start[k] = line + 1
+        before = out.getvalue().count("\n")
+        writer.writerow(r)
+        line += out.getvalue().count("\n") - before
+        out.write("\n" * blank_after[k + 1])
+        line += blank_after[k + 1]
+    path = tmp_path / "responses.csv"
+    path.write_text(out.getvalue(), encoding="utf-8")
+    with pytest.raises(AnalysisError, match=rf"answer: outside 1–5 at line {start[bad]} \(got '7'\)"):
+        load_responses(path)
