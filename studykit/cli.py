@@ -246,17 +246,6 @@ def _needs_targets(method: str) -> bool:
     return get(method).needs_targets
 
 
-def _session_scene(shots) -> str | None:
-    """The example scene every shot of the file names, if there is one (else None)."""
-    from . import scene as scene_mod
-
-    named = {s.scene for s in shots}
-    if len(named) == 1 and (name := named.pop()) in scene_mod.available_examples():
-        print(f"planning in the file's scene {name!r} (pass --scene to choose another)")
-        return name
-    return None
-
-
 def register(sub) -> None:
     """Add ``studykit plan``."""
     p = sub.add_parser("plan", help=COMMANDS["plan"].help, description=plain(_cmd_plan.__doc__))
