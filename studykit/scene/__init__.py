@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from ._city import CityParams, city
 from ._examples import available_examples, example, example_params, scenes_dir
-from ._formats import FORMATS, load_scene
+from .formats import FORMATS, load_scene
 from ._scene import KINDS, MATERIALS, TERRAIN_KINDS, Hits, Scene, SceneObject
 from .reference import REF_GRAMMAR, SceneRef, parse_ref, ref_inputs, resolve
 

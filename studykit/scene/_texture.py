@@ -14,7 +14,7 @@ import numpy as np
 
 from ..errors import SceneError
 
-__all__ = ["SceneTextures", "opaque_rgb"]
+__all__ = ["SceneTextures", "opaque_rgb", "mean_srgb"]
 
 
 def opaque_rgb(image) -> np.ndarray:
@@ -44,6 +44,14 @@ def opaque_rgb(image) -> np.ndarray:
         if clear.any():
             rgb[clear] = np.round(rgb[~clear].reshape(-1, 3).mean(axis=0)).astype(np.uint8)
     return np.ascontiguousarray(rgb)
+
+
+def mean_srgb(image: np.ndarray) -> np.ndarray:
+    """(3,) mean colour of an sRGB uint8 image, averaged in linear light, sRGB in [0, 1]
+    (the untextured stand-in colour of its surfaces)."""
+    c = np.asarray(image, np.float64).reshape(-1, 3) / 255.0
+    lin = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4).mean(axis=0)
+    return np.where(lin <= 0.0031308, 12.92 * lin, 1.055 * lin ** (1 / 2.4) - 0.055)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
