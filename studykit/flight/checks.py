@@ -16,7 +16,7 @@ from ..model import VehicleLimits
 from ..shot import Trajectory
 from .setpoints import world_to_ned
 
-__all__ = ["Geofence", "check_limits", "check_geofence"]
+__all__ = ["Geofence", "LimitPeak", "check_limits", "check_geofence", "limit_peaks"]
 
 # Relative slack for limits: a plan solved to tolerance may touch a bound by a hair.
 _LIMIT_SLACK = 0.02
@@ -72,40 +72,94 @@ def check_geofence(traj: Trajectory, home, fence: Geofence) -> None:
         )
 
 
-def check_limits(traj: Trajectory, limits: VehicleLimits | None = None) -> None:
-    """Raise if ``traj`` exceeds ``limits`` (default: its shot's, else ``VehicleLimits()``):
-    speed, vertical speed, net acceleration, yaw and gimbal rates and the gimbal's range."""
-    lim = limits or (traj.shot.limits if traj.shot is not None else VehicleLimits())
+@dataclasses.dataclass(frozen=True)
+class LimitPeak:
+    """The largest value of one limited quantity over a plan.
+
+    ``value`` and ``bound`` in ``unit`` (SI, angles in degrees for the message), ``time_s``
+    from the plan's start, ``source`` the parameter or VehicleLimits field of the bound,
+    ``power`` how the quantity scales when the plan is slowed down by a factor k (divides by
+    k**power: 1 for speeds and rates, 2 for accelerations; 0 for ranges time cannot fix).
+    """
+
+    quantity: str
+    value: float
+    bound: float
+    time_s: float
+    unit: str
+    source: str
+    power: int
+
+    @property
+    def exceeded(self) -> bool:
+        if self.power == 0:
+            return self.value > self.bound + 0.5  # degrees of range
+        return self.value > self.bound + max(abs(self.bound) * _LIMIT_SLACK, 1e-6)
+
+    def message(self) -> str:
+        return (
+            f"limits: the plan's {self.quantity} is {self.value:.2f} {self.unit} at t = {self.time_s:.2f} s, "
+            f"above {self.bound:.2f} {self.unit} allowed by {self.source}"
+        )
+
+
+def limit_peaks(traj: Trajectory, limits: VehicleLimits | None = None, envelope=None) -> list[LimitPeak]:
+    """Peaks (sampled every 50 ms) of every quantity the vehicle limits: speed, vertical
+    speed, acceleration, yaw and gimbal rates, gimbal range; with ``envelope`` (a
+    :class:`~studykit.flight.params.VehicleEnvelope`) also horizontal and vertical
+    acceleration, climb and descent speed against the vehicle's parameters."""
+    if envelope is not None:
+        lim = envelope.limits
+        src = envelope.source
+    else:
+        lim = limits or (traj.shot.limits if traj.shot is not None else VehicleLimits())
+        src = lambda name: f"VehicleLimits.{name}"  # noqa: E731
     if not isinstance(lim, VehicleLimits):
         raise FlightError(f"limits must be VehicleLimits, got {type(lim).__name__}")
     times = _times(traj)
+    rel = times - traj.t[0]
     s = traj.sample(times)
-    checks = [
-        ("speed", np.linalg.norm(s.velocity, axis=1), lim.max_speed, "m/s", "max_speed"),
-        ("vertical speed", np.abs(s.velocity[:, 1]), lim.max_vertical_speed, "m/s", "max_vertical_speed"),
-        ("acceleration", np.linalg.norm(s.acceleration, axis=1), lim.max_acceleration, "m/s²", "max_acceleration"),
-        ("yaw rate", np.degrees(np.abs(s.quad_yaw_rate)), math.degrees(lim.max_yaw_rate), "°/s", "max_yaw_rate"),
-        ("gimbal pitch rate", np.degrees(np.abs(s.gimbal_pitch_rate)), math.degrees(lim.max_gimbal_pitch_rate), "°/s",
-         "max_gimbal_pitch_rate"),
-        ("gimbal yaw rate", np.degrees(np.abs(s.gimbal_yaw_rate)), math.degrees(lim.max_gimbal_yaw_rate), "°/s",
-         "max_gimbal_yaw_rate"),
-        ("gimbal yaw", np.degrees(np.abs(s.gimbal_yaw)), math.degrees(lim.gimbal_yaw_max), "°", "gimbal_yaw_max"),
+    v, a = s.velocity, s.acceleration  # world frame, y up
+
+    def peak(quantity, values, bound, unit, source, power):
+        i = int(np.argmax(values))
+        return LimitPeak(quantity, float(values[i]), float(bound), float(rel[i]), unit, source, power)
+
+    deg = math.degrees
+    out = [
+        peak("speed", np.linalg.norm(v, axis=1), lim.max_speed, "m/s", src("max_speed"), 1),
+        peak("vertical speed", np.abs(v[:, 1]), lim.max_vertical_speed, "m/s", src("max_vertical_speed"), 1),
+        peak("acceleration", np.linalg.norm(a, axis=1), lim.max_acceleration, "m/s²", src("max_acceleration"), 2),
+        peak("yaw rate", np.degrees(np.abs(s.quad_yaw_rate)), deg(lim.max_yaw_rate), "°/s", src("max_yaw_rate"), 1),
+        peak("gimbal pitch rate", np.degrees(np.abs(s.gimbal_pitch_rate)), deg(lim.max_gimbal_pitch_rate), "°/s",
+             src("max_gimbal_pitch_rate"), 1),
+        peak("gimbal yaw rate", np.degrees(np.abs(s.gimbal_yaw_rate)), deg(lim.max_gimbal_yaw_rate), "°/s",
+             src("max_gimbal_yaw_rate"), 1),
+        peak("gimbal yaw", np.degrees(np.abs(s.gimbal_yaw)), deg(lim.gimbal_yaw_max), "°", src("gimbal_yaw_max"), 0),
+        peak("gimbal pitch", np.degrees(s.gimbal_pitch), deg(lim.gimbal_pitch_max), "°", src("gimbal_pitch_max"), 0),
+        peak("gimbal pitch (down)", -np.degrees(s.gimbal_pitch), -deg(lim.gimbal_pitch_min), "° below horizon",
+             src("gimbal_pitch_min"), 0),
     ]  # fmt: skip
-    for what, values, bound, unit, field in checks:
-        tol = max(bound * _LIMIT_SLACK, 1e-6)
-        bad = values > bound + tol
-        if bad.any():
-            i = int(np.argmax(bad))
-            raise FlightError(
-                f"limits: the plan's {what} is {values[i]:.2f} {unit} at t = {times[i] - traj.t[0]:.2f} s, "
-                f"above VehicleLimits.{field} = {bound:.2f} {unit}; re-plan with the vehicle's limits"
-            )
-    pitch = np.degrees(s.gimbal_pitch)
-    lo, hi = math.degrees(lim.gimbal_pitch_min), math.degrees(lim.gimbal_pitch_max)
-    bad = (pitch < lo - 0.5) | (pitch > hi + 0.5)
-    if bad.any():
-        i = int(np.argmax(bad))
-        raise FlightError(
-            f"limits: the plan's gimbal pitch is {pitch[i]:.1f}° at t = {times[i] - traj.t[0]:.2f} s, outside "
-            f"VehicleLimits gimbal_pitch_min/max [{lo:.0f}°, {hi:.0f}°]"
-        )
+    if envelope is not None:
+        e = envelope
+        out += [
+            peak("horizontal acceleration", np.hypot(a[:, 0], a[:, 2]), e.max_horizontal_acceleration, "m/s²",
+                 src("max_horizontal_acceleration"), 2),
+            peak("vertical acceleration", np.abs(a[:, 1]), e.max_vertical_acceleration, "m/s²",
+                 src("max_vertical_acceleration"), 2),
+            peak("climb speed", v[:, 1], e.max_climb_speed, "m/s", src("max_climb_speed"), 1),
+            peak("descent speed", -v[:, 1], e.max_descent_speed, "m/s", src("max_descent_speed"), 1),
+        ]  # fmt: skip
+    return out
+
+
+def check_limits(traj: Trajectory, limits: VehicleLimits | None = None, envelope=None) -> None:
+    """Raise if ``traj`` exceeds ``limits`` (default: its shot's, else ``VehicleLimits()``)
+    or, when given, the vehicle's ``envelope`` read from its parameters: the message names
+    the quantity, the planned value, the plan time and the parameter of the bound."""
+    for p in limit_peaks(traj, limits, envelope):
+        if p.exceeded:
+            hint = "re-plan with the vehicle's limits, or retime the plan (ReplayOptions(retime=...), --retime)"
+            if p.power == 0:
+                hint = "re-plan within the gimbal's range"
+            raise FlightError(f"{p.message()}; {hint}")

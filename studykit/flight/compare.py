@@ -6,6 +6,13 @@ Alignment: plan time ``τ`` of a telemetry sample at vehicle time ``t`` is
 vehicle's clock), so errors include the vehicle's lag — they are what a viewer would see.
 Telemetry at other times (ATTITUDE, gimbal) is interpolated to the ``LOCAL_POSITION_NED``
 samples; angles are unwrapped before interpolation.
+
+The camera's angles are the *achieved* ones: the vehicle's ATTITUDE composed with the
+gimbal's reported angles in the frame they are reported in
+(:func:`~studykit.flight.attitude.camera_angles`) — an ArduPilot servo mount reports
+body-frame angles, so reading its pitch as the camera's would take the vehicle's tilt for a
+gimbal error (issue 13). The gimbal's reported angles stay in ``samples`` as
+``reported_gimbal_pitch_rad`` / ``reported_gimbal_yaw_rad``.
 """
 
 from __future__ import annotations
@@ -21,6 +28,7 @@ from .. import geometry
 from .._atomic import atomic_path
 from ..errors import FlightError
 from ..shot import Shot, Trajectory
+from .attitude import GIMBAL_FRAMES, camera_angles
 from .log import FlightLog, read_log
 from .setpoints import ned_to_world, world_to_ned
 
@@ -115,8 +123,10 @@ def flown_trajectory(log, plan: Trajectory | None = None) -> FlownTrajectory:
     """Camera poses of the flown part of ``log`` that overlaps the plan, in world frame.
 
     Uses ``LOCAL_POSITION_NED`` for positions, ``ATTITUDE`` yaw for the quadrotor and the
-    gimbal telemetry (pitch, yaw relative to the vehicle); a log without gimbal telemetry
-    gives NaN gimbal angles. ``plan`` (optional) bounds the times and provides the shot.
+    camera's achieved attitude (ATTITUDE composed with the gimbal's report, see the module
+    docstring) as ``gimbal_pitch`` (to the horizon) and ``gimbal_yaw`` (relative to the
+    vehicle's heading); a log without gimbal telemetry gives NaN gimbal angles. ``plan``
+    (optional) bounds the times and provides the shot.
     """
     log = _as_log(log)
     t0 = _plan_start(log)
@@ -132,11 +142,28 @@ def flown_trajectory(log, plan: Trajectory | None = None) -> FlownTrajectory:
     ned = pos[["north_m", "east_m", "down_m"]].to_numpy()[keep]
     att = log.rows("attitude")
     gim = log.rows("gimbal")
-    quad_yaw = _interp_angle(tau, att["t_vehicle_s"].to_numpy() - t0, att["yaw_rad"].to_numpy())
-    g_t = gim["t_vehicle_s"].to_numpy() - t0
-    gimbal_pitch = np.interp(tau, g_t, gim["gimbal_pitch_rad"].to_numpy()) if len(gim) else np.full(len(tau), np.nan)
-    gimbal_yaw = _interp_angle(tau, g_t, gim["gimbal_yaw_rad"].to_numpy())
-    return FlownTrajectory(
+    a_t = att["t_vehicle_s"].to_numpy() - t0
+    quad_yaw = _interp_angle(tau, a_t, att["yaw_rad"].to_numpy())
+    n = len(tau)
+    reported = np.full((n, 2), np.nan)
+    if len(gim) and len(att):
+        g_t = gim["t_vehicle_s"].to_numpy() - t0
+        vehicle = np.stack([np.interp(tau, a_t, np.nan_to_num(att["roll_rad"].to_numpy())),
+                            np.interp(tau, a_t, np.nan_to_num(att["pitch_rad"].to_numpy())), quad_yaw], axis=1)  # fmt: skip
+        gimbal = np.stack([np.interp(tau, g_t, np.nan_to_num(gim["gimbal_roll_rad"].to_numpy())),
+                           np.interp(tau, g_t, gim["gimbal_pitch_rad"].to_numpy()),
+                           _interp_angle(tau, g_t, gim["gimbal_yaw_rad"].to_numpy())], axis=1)  # fmt: skip
+        frames = [f for f in gim["text"].tolist() if f in GIMBAL_FRAMES]
+        # Logs from before frames were recorded hold pitch to the horizon, yaw to the vehicle.
+        frame = max(set(frames), key=frames.count) if frames else "vehicle_yaw"
+        cam_yaw, cam_pitch = camera_angles(vehicle, gimbal, frame)
+        gimbal_yaw = _wrap(cam_yaw - quad_yaw)
+        gimbal_pitch = cam_pitch
+        reported = gimbal[:, 1:]
+    else:
+        gimbal_pitch = np.full(n, np.nan)
+        gimbal_yaw = np.full(n, np.nan)
+    flown = FlownTrajectory(
         t=tau,
         position=ned_to_world(ned, log.home),
         quad_yaw=np.unwrap(quad_yaw) if np.all(np.isfinite(quad_yaw)) else quad_yaw,
@@ -144,6 +171,8 @@ def flown_trajectory(log, plan: Trajectory | None = None) -> FlownTrajectory:
         gimbal_pitch=gimbal_pitch,
         shot=plan.shot if plan is not None else None,
     )
+    object.__setattr__(flown, "_reported", reported)
+    return flown
 
 
 def _rms(x: np.ndarray) -> float:
@@ -269,6 +298,8 @@ def compare(log, plan: Trajectory) -> Comparison:
             "camera_yaw_error_deg": np.degrees(_wrap(cam_yaw - planned.camera_yaw)),
             "camera_pitch_error_deg": np.degrees(cam_pitch - planned.camera_pitch),
             "camera_angle_error_deg": np.degrees(geometry.angle_between(f_fl, f_pl)),
+            "reported_gimbal_pitch_rad": getattr(flown, "_reported", np.full((len(tau), 2), np.nan))[:, 0],
+            "reported_gimbal_yaw_rad": getattr(flown, "_reported", np.full((len(tau), 2), np.nan))[:, 1],
         }
     )  # fmt: skip
     quantities = [

@@ -26,18 +26,18 @@ from collections.abc import Callable, Iterable
 
 import numpy as np
 
-from ..errors import FlightError
-from ._mav import (
-    ARDUPILOT_COPTER_MODES,
-    GCS_COMPONENT_ID,
-    GCS_SYSTEM_ID,
-    PX4_MODES,
-    command_name,
-    enum_name,
-    mavlink,
-    mavutil,
-    mission_result_name,
-    result_name,
+from ..errors import CommandRejected, FlightError
+from ._mav import GCS_COMPONENT_ID, GCS_SYSTEM_ID, command_name, enum_name, mavlink, mavutil, mission_result_name, result_name
+from .attitude import camera_angles, quaternion_to_euler, wrap
+from .autopilot import (
+    ARDUPILOT,
+    MULTIROTOR_TYPES,
+    NOT_VEHICLES,
+    PX4,
+    Autopilot,
+    VehicleInfo,
+    autopilot_profile,
+    command_rejected,
 )
 from .clock import VehicleClock
 
@@ -50,142 +50,19 @@ __all__ = [
     "ARDUPILOT",
     "PX4",
     "autopilot_profile",
-    "quaternion_to_euler",
-    "euler_to_quaternion",
     "MULTIROTOR_TYPES",
+    "gimbal_report_frame",
 ]
 
 
-class CommandRejected(FlightError):
-    """A command was acknowledged with a result other than ``MAV_RESULT_ACCEPTED``.
-
-    ``command`` and ``result`` are the MAVLink numbers, ``result_name`` e.g.
-    ``"MAV_RESULT_FAILED"``, ``status_text`` the autopilot's latest explanation (or "").
-    """
-
-    def __init__(self, command: int, result: int, status_text: str = "", what: str = ""):
-        self.command = int(command)
-        self.result = int(result)
-        self.result_name = result_name(result)
-        self.status_text = status_text
-        why = f" (vehicle says: {status_text!r})" if status_text else ""
-        super().__init__(f"{what or command_name(command)} refused: {self.result_name}{why}")
-
-
-@dataclasses.dataclass(frozen=True)
-class Autopilot:
-    """What differs between autopilots: mode numbers and the offboard / hold modes."""
-
-    name: str
-    modes: dict[str, int]
-    offboard_mode: str  # the mode that follows SET_POSITION_TARGET_LOCAL_NED
-    hold_mode: str  # where an abort goes (stop and hold position)
-    end_mode: str  # where a completed replay goes
-    takeoff_first: bool  # must take off before following position setpoints
-    stream_before_mode: bool  # PX4: setpoints must already stream when OFFBOARD is set
-
-    def mode_name(self, custom_mode: int) -> str:
-        for name, value in self.modes.items():
-            if value == custom_mode:
-                return name
-        return f"custom_mode {custom_mode}"
-
-    def mode_number(self, name: str) -> int:
-        try:
-            return self.modes[name]
-        except KeyError:
-            raise FlightError(f"{self.name} has no mode {name!r}; known modes: {sorted(self.modes)}") from None
-
-
-ARDUPILOT = Autopilot(
-    name="ArduPilot Copter",
-    modes=dict(ARDUPILOT_COPTER_MODES),
-    offboard_mode="GUIDED",
-    hold_mode="BRAKE",
-    end_mode="LOITER",
-    takeoff_first=True,
-    stream_before_mode=False,
-)
-
-# PX4's custom_mode carries the sub mode only for AUTO; compare main+sub as the heartbeat has it.
-PX4 = Autopilot(
-    name="PX4",
-    modes=dict(PX4_MODES),
-    offboard_mode="OFFBOARD",
-    hold_mode="AUTO.LOITER",
-    end_mode="AUTO.LOITER",
-    takeoff_first=True,
-    stream_before_mode=True,
-)
-
-
-def autopilot_profile(autopilot: int | str) -> Autopilot:
-    """The :class:`Autopilot` of a ``MAV_AUTOPILOT`` number or a name (``ardupilot``/``px4``)."""
-    if autopilot in (mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, "ardupilot", "ArduPilot"):
-        return ARDUPILOT
-    if autopilot in (mavlink.MAV_AUTOPILOT_PX4, "px4", "PX4"):
-        return PX4
-    what = enum_name("MAV_AUTOPILOT", autopilot) if isinstance(autopilot, int) else repr(autopilot)
-    raise FlightError(f"unsupported autopilot {what}: studykit.flight speaks ArduPilot Copter and PX4")
-
-
-#: MAV_TYPE values of vehicles that hover and follow local position setpoints.
-MULTIROTOR_TYPES = frozenset(
-    {
-        mavlink.MAV_TYPE_QUADROTOR,
-        mavlink.MAV_TYPE_HEXAROTOR,
-        mavlink.MAV_TYPE_OCTOROTOR,
-        mavlink.MAV_TYPE_TRICOPTER,
-        mavlink.MAV_TYPE_COAXIAL,
-        mavlink.MAV_TYPE_HELICOPTER,
-        mavlink.MAV_TYPE_DODECAROTOR,
-    }
-)
-
-_NOT_VEHICLES = frozenset(
-    {
-        mavlink.MAV_TYPE_GCS,
-        mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
-        mavlink.MAV_TYPE_GIMBAL,
-        mavlink.MAV_TYPE_CAMERA,
-        mavlink.MAV_TYPE_ADSB,
-    }
-)
-
-
-@dataclasses.dataclass(frozen=True)
-class VehicleInfo:
-    system_id: int
-    component_id: int
-    autopilot: Autopilot
-    mav_type: int
-
-    @property
-    def type_name(self) -> str:
-        return enum_name("MAV_TYPE", self.mav_type)
-
-
-def quaternion_to_euler(q) -> tuple[float, float, float]:
-    """(roll, pitch, yaw) rad, Z-Y-X (aerospace) order, of a quaternion ``(w, x, y, z)``
-    that rotates the body (FRD) frame into NED."""
-    w, x, y, z = (float(v) for v in q)
-    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return roll, pitch, yaw
-
-
-def euler_to_quaternion(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
-    """Inverse of :func:`quaternion_to_euler`: ``(w, x, y, z)``."""
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (
-        cr * cp * cy + sr * sp * sy,
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
+def gimbal_report_frame(flags: int) -> str:
+    """The frame (see :mod:`studykit.flight.attitude`) a ``GIMBAL_DEVICE_ATTITUDE_STATUS``
+    with ``flags`` claims for its quaternion: yaw in earth frame when the earth-frame flag
+    is set (or yaw lock without the vehicle-frame flag, the protocol's older convention)."""
+    earth = bool(flags & mavlink.GIMBAL_DEVICE_FLAGS_YAW_IN_EARTH_FRAME) or (
+        bool(flags & mavlink.GIMBAL_DEVICE_FLAGS_YAW_LOCK) and not flags & mavlink.GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME
     )
+    return "earth" if earth else "vehicle_yaw"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -245,12 +122,7 @@ class LinkBase:
         self.wait(lambda: self._custom_mode == number, timeout, f"the vehicle to report mode {name}")
 
     def send_mode_request(self, name: str, wait_ack: bool = False) -> None:
-        number = self.autopilot.mode_number(name)
-        base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-        if self.autopilot is PX4:
-            args = (base, (number >> 16) & 0xFF, (number >> 24) & 0xFF)
-        else:
-            args = (base, number)
+        args = self.autopilot.mode_request(name)
         if wait_ack:
             self.command(mavlink.MAV_CMD_DO_SET_MODE, *args, what=f"mode change to {name}")
         else:
@@ -303,16 +175,28 @@ class LinkBase:
             sp["an"], sp["ae"], sp["ad"], sp["yaw"], sp["yaw_rate"],
         ))  # fmt: skip
 
-    def send_gimbal(self, pitch: float, yaw: float, protocol: str) -> None:
-        """Point the gimbal: ``pitch`` (up +) and ``yaw`` (right +, relative to the vehicle)
-        rad. ``protocol`` ``"v2"`` streams ``GIMBAL_MANAGER_SET_PITCHYAW`` (rates NaN, as
-        ArduPilot wants); ``"mount"`` sends ``MAV_CMD_DO_MOUNT_CONTROL``."""
+    def send_gimbal(self, pitch: float, yaw: float, protocol: str, yaw_frame: str = "vehicle") -> None:
+        """Point the gimbal: ``pitch`` (up +, relative to the horizon) and ``yaw`` (right +)
+        rad, the yaw relative to the vehicle's heading (``yaw_frame="vehicle"``) or to north
+        (``"earth"``: the gimbal holds the heading whatever the vehicle's yaw does).
+
+        ``protocol`` ``"v2"`` streams ``GIMBAL_MANAGER_SET_PITCHYAW`` (rates NaN, as
+        ArduPilot wants; flags ``YAW_LOCK | YAW_IN_EARTH_FRAME`` for an earth-frame yaw, 0
+        otherwise); ``"mount"`` sends ``MAV_CMD_DO_MOUNT_CONTROL``, whose yaw ArduPilot takes
+        in the vehicle frame only."""
         veh = self._require_vehicle()
+        if yaw_frame not in ("vehicle", "earth"):
+            raise FlightError(f"gimbal yaw_frame must be 'vehicle' or 'earth', got {yaw_frame!r}")
         if protocol == "v2":
+            flags = 0
+            if yaw_frame == "earth":
+                flags = mavlink.GIMBAL_MANAGER_FLAGS_YAW_LOCK | mavlink.GIMBAL_MANAGER_FLAGS_YAW_IN_EARTH_FRAME
             self.send(self._encoder.gimbal_manager_set_pitchyaw_encode(
-                veh.system_id, veh.component_id, 0, 0, pitch, yaw, math.nan, math.nan
+                veh.system_id, veh.component_id, flags, 0, pitch, yaw, math.nan, math.nan
             ))  # fmt: skip
         elif protocol == "mount":
+            if yaw_frame != "vehicle":
+                raise FlightError("DO_MOUNT_CONTROL takes the gimbal yaw in the vehicle frame only; pass yaw_frame='vehicle'")
             self.command_nowait(
                 mavlink.MAV_CMD_DO_MOUNT_CONTROL, math.degrees(pitch), 0.0, math.degrees(yaw), 0, 0, 0,
                 mavlink.MAV_MOUNT_MODE_MAVLINK_TARGETING,
@@ -384,8 +268,12 @@ class Link(LinkBase):
         self._system_status = 0
         self._position: _Position | None = None
         self._attitude: tuple[float, ...] | None = None
-        self._gimbal: tuple[float, float, float] | None = None  # t_local, pitch, yaw (rel)
+        self._gimbal: tuple | None = None  # t_local, (roll, pitch, yaw) as reported, frame
         self._gimbal_v2_seen = False
+        #: How the gimbal reports its angles (see attitude.GIMBAL_FRAMES); None: from its flags.
+        #: The replay sets "body" for ArduPilot servo mounts (MNT1_TYPE 1).
+        self.gimbal_frame: str | None = None
+        self._param_types: dict[str, int] = {}
         self._stream_naks: collections.Counter = collections.Counter()
         self._timesync_sent: dict[int, float] = {}
         self._t0 = time.monotonic()
@@ -432,11 +320,14 @@ class Link(LinkBase):
 
     # ------------------------------------------------------------------ reading
     def _read_loop(self) -> None:
-        next_beat = 0.0
+        last_beat = -math.inf
         while not self._closing.is_set():
             now = time.monotonic()
-            if now >= next_beat:
-                next_beat = now + 1.0
+            # 1 Hz of the vehicle's clock (re-evaluated as the clock's rate becomes known): a
+            # simulated vehicle running faster than real time must not see the ground station
+            # fall silent between beats (its GCS failsafe).
+            if now >= last_beat + 1.0 / max(1.0, self.clock.rate if self.clock.ready else 1.0):
+                last_beat = now
                 self._send_gcs_heartbeat_and_timesync(now)
             try:
                 msg = self._conn.recv_match(blocking=True, timeout=0.05)
@@ -500,27 +391,19 @@ class Link(LinkBase):
                                           "yaw_rate_rad_s": msg.yawspeed})  # fmt: skip
         elif mtype == "GIMBAL_DEVICE_ATTITUDE_STATUS":
             self._gimbal_v2_seen = True
-            _, pitch, yaw = quaternion_to_euler(msg.q)
-            flags = msg.flags
-            earth = bool(flags & mavlink.GIMBAL_DEVICE_FLAGS_YAW_IN_EARTH_FRAME) or (
-                bool(flags & mavlink.GIMBAL_DEVICE_FLAGS_YAW_LOCK)
-                and not flags & mavlink.GIMBAL_DEVICE_FLAGS_YAW_IN_VEHICLE_FRAME
-            )
-            if earth and self._attitude is not None:
-                yaw = yaw - self._attitude[4]
-            yaw = (yaw + math.pi) % (2 * math.pi) - math.pi
-            tv = msg.time_boot_ms / 1000.0
-            self._gimbal = (now, pitch, yaw)
-            if rec:
-                rec("gimbal", now - self._t0, tv, {"gimbal_pitch_rad": pitch, "gimbal_yaw_rad": yaw})
+            if any(not math.isfinite(v) for v in msg.q):
+                return  # a gimbal without an attitude estimate sends NaN
+            roll, pitch, yaw = quaternion_to_euler(msg.q)
+            frame = self.gimbal_frame or gimbal_report_frame(msg.flags)
+            self._on_gimbal(now, msg.time_boot_ms / 1000.0, (roll, pitch, yaw), frame)
         elif mtype == "MOUNT_STATUS":
             if self._gimbal_v2_seen:
                 return  # the quaternion is the better source; don't log the same gimbal twice
-            # ArduPilot: pointing_a pitch, pointing_b roll, pointing_c yaw (body frame), cdeg.
-            pitch, yaw = math.radians(msg.pointing_a / 100.0), math.radians(msg.pointing_c / 100.0)
-            self._gimbal = (now, pitch, yaw)
-            if rec and self.clock.ready:
-                rec("gimbal", now - self._t0, self.clock.to_vehicle(now), {"gimbal_pitch_rad": pitch, "gimbal_yaw_rad": yaw})
+            # ArduPilot: pointing_a pitch, pointing_b roll, pointing_c yaw (yaw relative to the
+            # vehicle), centidegrees.
+            angles = tuple(math.radians(v / 100.0) for v in (msg.pointing_b, msg.pointing_a, msg.pointing_c))
+            tv = self.clock.to_vehicle(now) if self.clock.ready else math.nan
+            self._on_gimbal(now, tv, angles, self.gimbal_frame or "vehicle_yaw")
         elif mtype == "STATUSTEXT":
             text = msg.text if isinstance(msg.text, str) else msg.text.decode("utf-8", "replace")
             text = text.rstrip("\x00")
@@ -533,11 +416,17 @@ class Link(LinkBase):
             if mtype in types:
                 q.put((now, msg))
 
+    def _on_gimbal(self, now: float, tv: float, rpy: tuple[float, float, float], frame: str) -> None:
+        self._gimbal = (now, rpy, frame)
+        if self.recorder and math.isfinite(tv):
+            self.recorder("gimbal", now - self._t0, tv, {"gimbal_roll_rad": rpy[0], "gimbal_pitch_rad": rpy[1],
+                                                      "gimbal_yaw_rad": rpy[2], "text": frame})  # fmt: skip
+
     def _vehicle_time_or_nan(self, now: float) -> float:
         return self.clock.to_vehicle(now) if self.clock.ready else float("nan")
 
     def _on_heartbeat(self, msg, now: float, src_sys: int, src_comp: int) -> None:
-        is_vehicle = msg.type not in _NOT_VEHICLES and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID
+        is_vehicle = msg.type not in NOT_VEHICLES and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID
         with self._state:
             if self.vehicle is None:
                 if not is_vehicle:
@@ -590,9 +479,23 @@ class Link(LinkBase):
     def yaw(self) -> float | None:
         return None if self._attitude is None else float(self._attitude[4])
 
+    def camera(self) -> tuple[float, float] | None:
+        """The camera's achieved (yaw, pitch) rad in the earth frame, composed from the latest
+        ATTITUDE and gimbal report (:func:`~studykit.flight.attitude.camera_angles`), or None."""
+        if self._gimbal is None or self._attitude is None:
+            return None
+        _, rpy, frame = self._gimbal
+        att = self._attitude
+        yaw, pitch = camera_angles([att[2], att[3], att[4]], rpy, frame)
+        return float(yaw[0]), float(pitch[0])
+
     def gimbal(self) -> tuple[float, float] | None:
-        """Latest gimbal (pitch, yaw relative to the vehicle) rad, or None."""
-        return None if self._gimbal is None else (self._gimbal[1], self._gimbal[2])
+        """The camera's achieved pitch (relative to the horizon) and yaw relative to the
+        vehicle's heading, rad, or None."""
+        cam = self.camera()
+        if cam is None:
+            return None
+        return cam[1], float(wrap(cam[0] - self._attitude[4]))
 
     def status_text(self, since: float | None = None) -> str:
         """The autopilot's latest ``STATUSTEXT`` (received after monotonic ``since``), or ""."""
@@ -662,7 +565,7 @@ class Link(LinkBase):
                     if ack.result == mavlink.MAV_RESULT_ACCEPTED:
                         return ack.result
                     time.sleep(0.05)  # ArduPilot sends the reason just before or after the NAK
-                    raise CommandRejected(command, ack.result, self.status_text(since=sent - 0.5), what)
+                    raise command_rejected(command, ack.result, self.status_text(since=sent - 0.5), what)
         finally:
             self._unsubscribe(acks)
         raise FlightError(

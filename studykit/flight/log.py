@@ -4,7 +4,9 @@ One table, one row per message, with the columns of :data:`COLUMNS` (units in th
 NaN where a kind of row has no such value):
 
 - ``kind``: ``position`` (LOCAL_POSITION_NED), ``attitude`` (ATTITUDE), ``gimbal``
-  (GIMBAL_DEVICE_ATTITUDE_STATUS or MOUNT_STATUS; yaw relative to the vehicle),
+  (GIMBAL_DEVICE_ATTITUDE_STATUS or MOUNT_STATUS: roll, pitch, yaw as the gimbal reports
+  them, ``text`` the frame they are in — ``body``, ``vehicle_yaw`` or ``earth``, see
+  :mod:`studykit.flight.attitude`),
   ``setpoint`` (SET_POSITION_TARGET_LOCAL_NED sent), ``gimbal_setpoint`` (gimbal command
   sent) and ``event`` (mode changes, status texts, phases, the abort reason in ``text``);
 - ``t_local_s``: our monotonic clock since the link opened; ``t_vehicle_s``: the vehicle's
@@ -38,8 +40,11 @@ KINDS = ("position", "attitude", "gimbal", "setpoint", "gimbal_setpoint", "event
 COLUMNS = (
     "kind", "t_local_s", "t_vehicle_s", "plan_t_s",
     "north_m", "east_m", "down_m", "vn_m_s", "ve_m_s", "vd_m_s", "an_m_s2", "ae_m_s2", "ad_m_s2",
-    "roll_rad", "pitch_rad", "yaw_rad", "yaw_rate_rad_s", "gimbal_pitch_rad", "gimbal_yaw_rad", "text",
+    "roll_rad", "pitch_rad", "yaw_rad", "yaw_rate_rad_s", "gimbal_roll_rad", "gimbal_pitch_rad", "gimbal_yaw_rad",
+    "text",
 )  # fmt: skip
+# Columns a log written before they existed may lack (filled with NaN on reading).
+_OPTIONAL = ("gimbal_roll_rad",)
 _FLOAT_COLUMNS = tuple(c for c in COLUMNS if c not in ("kind", "text"))
 _MAGIC = "studykit-flight-log"
 
@@ -92,6 +97,9 @@ class FlightLog:
     meta: Mapping[str, Any]
 
     def __post_init__(self) -> None:
+        for c in _OPTIONAL:
+            if c not in self.frame.columns:
+                self.frame[c] = np.nan
         missing = [c for c in COLUMNS if c not in self.frame.columns]
         if missing:
             raise FormatError(f"flight log: missing column(s) {missing}; expected {list(COLUMNS)}")

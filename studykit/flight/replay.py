@@ -2,24 +2,34 @@
 
 The sequence (ArduPilot Copter; PX4 differs where noted):
 
-1. Pre-flight, before anything is sent: the plan within the vehicle limits it was planned
-   for (:func:`~studykit.flight.checks.check_limits`) and inside the geofence cylinder and
-   altitude band about home (:func:`~studykit.flight.checks.check_geofence`).
-2. On the link: a vehicle that hovers (a multirotor heartbeat), a position estimate
-   (``LOCAL_POSITION_NED`` arriving), the vehicle's clock, the gimbal protocol (v2, else
-   ``DO_MOUNT_CONTROL``), GUIDED mode, arming with retries (the autopilot's STATUSTEXT is
-   the error), take-off with ``MAV_CMD_NAV_TAKEOFF`` (PX4: take off, stream, then OFFBOARD).
-3. In the air: a smooth rest-to-rest transit to the plan's first state, settling there,
-   the plan's setpoints at a fixed rate (``SET_POSITION_TARGET_LOCAL_NED`` with position,
-   velocity, acceleration and yaw; gimbal pitch and yaw) scheduled on the *vehicle's*
-   clock, then the final state held for ``hold_s`` and a switch to LOITER.
-4. Abort — Ctrl-C, no heartbeat for ``link_timeout_s``, tracking error above
-   ``max_tracking_error_m``, a failing command — stops streaming and switches to BRAKE
-   (PX4: AUTO.LOITER). If the pilot or a failsafe took the vehicle out of GUIDED, the replay
-   stops streaming and leaves the mode alone.
+1. Pre-flight, before anything is sent: the plan inside the geofence cylinder and altitude
+   band about home (:func:`~studykit.flight.checks.check_geofence`) and, when the vehicle's
+   limits are not to be read, within ``limits`` (:func:`~studykit.flight.checks.check_limits`).
+2. On the link: a vehicle that hovers (a multirotor heartbeat); the telemetry it needs asked
+   for (:mod:`~studykit.flight.streams`); a position estimate and the vehicle's clock; its
+   limits read from its parameters (:mod:`~studykit.flight.params`) and the plan refused with
+   the parameter, the planned value and the time — or fitted to them with ``retime``
+   (:mod:`~studykit.flight.preflight`); the autopilot's guard for a silent companion set
+   (:mod:`~studykit.flight.guard`); the gimbal protocol (v2, else ``DO_MOUNT_CONTROL``) and
+   the frame its reports are in; GUIDED, arming with retries, take-off (PX4: take off,
+   stream, then OFFBOARD).
+3. In the air: a smooth rest-to-rest transit to the plan's first state, settling there and
+   checking that the gimbal points where commanded (composing the vehicle's ATTITUDE with the
+   gimbal's report), the plan's setpoints at a fixed rate scheduled on the *vehicle's* clock
+   (position, velocity, acceleration, yaw; the gimbal's pitch and — yaw-locked — its earth
+   frame yaw), then the final state held for ``hold_s`` and a hold that needs no pilot
+   (:mod:`~studykit.flight.holds`: GUIDED holding a position-only target).
+4. Abort — Ctrl-C, no heartbeat for ``link_timeout_s`` (the vehicle or the link silent), the
+   companion itself stalled, tracking error above ``max_tracking_error_m``, a failing
+   command — stops streaming: BRAKE, then GUIDED holding where it stopped (PX4: AUTO.LOITER).
+   A silent vehicle is sent the BRAKE request blind and, when it speaks again within
+   ``link_recovery_s``, the hold is commanded and confirmed. If the pilot or a failsafe took
+   the vehicle out of GUIDED, the replay leaves the mode alone.
+5. After: the guard parameters and stream rates are set back to what they were.
 
-:func:`replay` returns a :class:`ReplayResult` with the status, the reason and the
-telemetry log; problems found before take-off raise :class:`~studykit.errors.FlightError`.
+:func:`replay` returns a :class:`ReplayResult` with the status, the reason, the pre-flight
+report and the telemetry log; problems found before take-off raise
+:class:`~studykit.errors.FlightError`.
 """
 
 from __future__ import annotations
@@ -38,8 +48,13 @@ from ..model import VehicleLimits
 from ..shot import Trajectory
 from .checks import Geofence, check_geofence, check_limits
 from .dryrun import DryRunLink
+from .guard import configure_guard, restore_guard
+from .holds import abort_hold, end_hold
 from .link import PX4, MULTIROTOR_TYPES, Link, LinkBase
 from .log import FlightLog, FlightRecorder
+from .params import read_envelope
+from .preflight import PreflightReport, fit_plan
+from .streams import GIMBAL_RATES_HZ, REPLAY_RATES_HZ, request_streams, restore_streams
 from .setpoints import (
     MAX_RATE_HZ,
     TYPE_MASK_POS_VEL_ACC_YAW,
@@ -64,15 +79,26 @@ class ReplayOptions:
     limits: VehicleLimits | None = None  # default: the plan's shot's limits
     yaw_rate_feedforward: bool = False  # also send the yaw rate (type_mask 0 instead of 2048)
     gimbal: bool = True  # point the gimbal
+    gimbal_yaw_frame: str = "earth"  # "earth": yaw-locked to north (v2); "vehicle": relative to the heading
+    gimbal_tolerance_rad: float = math.radians(3.0)  # the gimbal must point this close before the plan
+    read_limits: bool = True  # read the vehicle's limit parameters and check the plan against them
+    retime: Any = None  # None: refuse a plan beyond the vehicle; "scale"; or replan(shot) -> Trajectory
+    guard: bool = True  # set the autopilot's guard for a silent companion (and restore it)
+    guard_timeout_s: float = 0.5  # GUID_TIMEOUT / COM_OF_LOSS_T
+    gcs_failsafe_timeout_s: float = 3.0  # FS_GCS_TIMEOUT / COM_DL_LOSS_T (vehicle seconds)
+    request_streams: bool = True  # ask for the telemetry needed (and restore the rates after)
+    pilot_on_sticks: bool = False  # a pilot holds the sticks: end and abort in LOITER
     takeoff_altitude_m: float | None = None  # default: the plan's first altitude (at least 2 m)
     transit_speed_m_s: float = 3.0
-    transit_yaw_rate_deg_s: float = 45.0
+    transit_yaw_rate_rad_s: float = math.radians(45.0)
     settle_tolerance_m: float = 0.25
     settle_speed_m_s: float = 0.3
     settle_timeout_s: float = 20.0
     hold_s: float = 2.0
     max_tracking_error_m: float = 3.0
     link_timeout_s: float = 1.5  # real seconds without a heartbeat that count as link loss
+    link_recovery_s: float = 10.0  # real seconds to wait for a silent vehicle to confirm the hold
+    stall_limit_s: float = 1.0  # vehicle seconds the companion may fall behind before it aborts
     arm_timeout_s: float = 60.0  # real seconds of arming retries
     estimate_timeout_s: float = 90.0  # real seconds to wait for a position estimate
     heartbeat_timeout_s: float = 10.0
@@ -81,9 +107,10 @@ class ReplayOptions:
     def __post_init__(self) -> None:
         if not (isinstance(self.rate_hz, (int, float)) and 0 < self.rate_hz <= MAX_RATE_HZ):
             raise FlightError(f"ReplayOptions.rate_hz must be in (0, {MAX_RATE_HZ}] Hz, got {self.rate_hz!r}")
-        positive = ("transit_speed_m_s", "transit_yaw_rate_deg_s", "settle_tolerance_m", "settle_speed_m_s",
+        positive = ("transit_speed_m_s", "transit_yaw_rate_rad_s", "settle_tolerance_m", "settle_speed_m_s",
                     "settle_timeout_s", "max_tracking_error_m", "link_timeout_s", "arm_timeout_s",
-                    "estimate_timeout_s", "heartbeat_timeout_s")  # fmt: skip
+                    "estimate_timeout_s", "heartbeat_timeout_s", "gimbal_tolerance_rad", "guard_timeout_s",
+                    "gcs_failsafe_timeout_s", "link_recovery_s", "stall_limit_s")  # fmt: skip
         for name in positive:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
@@ -92,6 +119,10 @@ class ReplayOptions:
             raise FlightError(f"ReplayOptions.hold_s must be >= 0 s, got {self.hold_s!r}")
         if not isinstance(self.fence, Geofence):
             raise FlightError(f"ReplayOptions.fence must be a Geofence, got {type(self.fence).__name__}")
+        if self.gimbal_yaw_frame not in ("earth", "vehicle"):
+            raise FlightError(f"ReplayOptions.gimbal_yaw_frame must be 'earth' or 'vehicle', got {self.gimbal_yaw_frame!r}")
+        if self.retime not in (None, "scale") and not callable(self.retime):
+            raise FlightError(f"ReplayOptions.retime must be None, 'scale' or a callable replan(shot), got {self.retime!r}")
 
     @property
     def type_mask(self) -> int:
@@ -121,6 +152,8 @@ class ReplayResult:
     log: FlightLog
     gimbal_protocol: str
     hold_mode: str
+    preflight: PreflightReport | None = None
+    plan: Trajectory | None = None  # the plan flown (retimed when it was)
 
     @property
     def ok(self) -> bool:
@@ -130,15 +163,16 @@ class ReplayResult:
     def message(self) -> str:
         if self.ok:
             return f"replay completed; vehicle left in {self.hold_mode or 'its current mode'}"
-        held = f"vehicle switched to {self.hold_mode}" if self.hold_mode else "no mode commanded"
+        held = f"vehicle holding: {self.hold_mode}" if self.hold_mode else "no mode commanded"
         return f"replay aborted: {self.reason} ({held}; streaming stopped)"
 
 
 class _Abort(Exception):
-    def __init__(self, reason: str, command_hold: bool = True):
+    def __init__(self, reason: str, command_hold: bool = True, silent: bool = False):
         super().__init__(reason)
         self.reason = reason
         self.command_hold = command_hold
+        self.silent = silent  # the vehicle is not answering: commands go out blind
 
 
 @dataclasses.dataclass
@@ -194,34 +228,46 @@ def _still(row: dict) -> dict:
 
 class _Replay:
     def __init__(self, traj: Trajectory, link: LinkBase, opts: ReplayOptions, on_tick, recorder: FlightRecorder):
-        self.traj, self.link, self.opts, self.on_tick = traj, link, opts, on_tick
+        self.link, self.opts, self.on_tick = link, opts, on_tick
         self.rec = recorder
         self.home = default_home(traj) if opts.home is None else np.asarray(opts.home, float).reshape(3)
-        self.stream: SetpointStream = setpoint_stream(traj, self.home, opts.rate_hz)
-        self.end_row = _still(end_setpoint(traj, self.home).row(0))
+        self._set_plan(traj)
         self.period = 1.0 / opts.rate_hz
         self.protocol = "none"
         self.hold_mode = ""
+        self.report = PreflightReport()
+        self.guard = None
+        self.streams = None
         self.meta: dict[str, Any] = {
-            "format": "studykit-flight-log", "version": 1, "home_world_m": self.home.tolist(),
+            "format": "studykit-flight-log", "version": 2, "home_world_m": self.home.tolist(),
             "rate_hz": opts.rate_hz, "type_mask": opts.type_mask, "connection": link.connection,
-            "plan_end_time_s": traj.end_time, "method": traj.method,
-            "shot_id": traj.shot.shot_id if traj.shot is not None else None,
-            "plan_start_vehicle_s": None, "skipped_setpoints": 0,
+            "method": traj.method, "shot_id": traj.shot.shot_id if traj.shot is not None else None,
+            "plan_start_vehicle_s": None, "skipped_setpoints": 0, "gimbal_yaw_frame": opts.gimbal_yaw_frame,
         }  # fmt: skip
         self._sent_t: list[float] = []
         self._sent_p: list[np.ndarray] = []
         self._offboard = False
         self._tv = 0.0
 
+    def _set_plan(self, traj: Trajectory) -> None:
+        self.traj = traj
+        self.stream: SetpointStream = setpoint_stream(traj, self.home, self.opts.rate_hz)
+        self.end_row = _still(end_setpoint(traj, self.home).row(0))
+
     # ------------------------------------------------------------------ helpers
     def event(self, text: str) -> None:
         tv = self.link.clock.now() if self.link.clock.ready else math.nan
         self.rec("event", self.link.local_time, tv, {"text": text})
 
+    @property
+    def _talks_params(self) -> bool:
+        # A dry run has nobody to read parameters from.
+        return isinstance(self.link, Link)
+
     def preflight(self) -> float:
         opts = self.opts
-        check_limits(self.traj, opts.limits)
+        if opts.retime is None and not (opts.read_limits and self._talks_params):
+            check_limits(self.traj, opts.limits)
         check_geofence(self.traj, self.home, opts.fence)
         first_alt = -float(self.stream.position[0, 2])
         alt = opts.takeoff_altitude_m if opts.takeoff_altitude_m is not None else max(first_alt, 2.0)
@@ -231,6 +277,29 @@ class _Replay:
                 f"[{opts.fence.min_altitude_m:.1f}, {opts.fence.max_altitude_m:.1f}] m"
             )
         return alt
+
+    def _fit_to_vehicle(self) -> None:
+        link, opts = self.link, self.opts
+        envelope = None
+        if opts.read_limits and self._talks_params:
+            envelope = read_envelope(link, base=opts.limits or (self.traj.shot.limits if self.traj.shot else None))
+            if link.autopilot.key == "ardupilot":
+                link.gimbal_frame = envelope.gimbal_frame
+        if envelope is not None:
+            fitted = fit_plan(self.traj, envelope, opts.retime, self.report)
+        elif opts.retime is not None:
+            from .retime import retime
+
+            lim = opts.limits or (self.traj.shot.limits if self.traj.shot is not None else None)
+            fitted = retime(self.traj, limits=lim, replan=opts.retime if callable(opts.retime) else None)
+            if fitted is not self.traj:
+                self.report.retimed = f"{fitted.stats.get('retimed')} ({self.traj.end_time:.1f} s -> {fitted.end_time:.1f} s)"
+        else:
+            fitted = self.traj
+        if fitted is not self.traj:
+            check_geofence(fitted, self.home, opts.fence)  # a re-plan may take another path
+            self._set_plan(fitted)
+            self.event(f"plan fitted to the vehicle: {self.report.retimed}")
 
     # ------------------------------------------------------------------ ground
     def ground(self, takeoff_alt: float) -> None:
@@ -244,6 +313,9 @@ class _Replay:
                 "replays need a vehicle that hovers and follows local position setpoints"
             )
         self.event("phase preflight")
+        if opts.request_streams and self._talks_params:
+            self.streams = request_streams(link, REPLAY_RATES_HZ)
+            self.report.streams = self.streams
         link.wait(lambda: link.position() is not None, opts.estimate_timeout_s,
                   "a position estimate (LOCAL_POSITION_NED) from the vehicle")  # fmt: skip
         link.wait(lambda: link.clock.ready, 5.0, "the vehicle's clock (SYSTEM_TIME / TIMESYNC)")
@@ -255,10 +327,25 @@ class _Replay:
                 f"geofence: the vehicle is outside the fence now (NED {np.round(pos.ned, 1).tolist()} m); "
                 "fly it back inside before a replay"
             )
+        self._fit_to_vehicle()
+        if opts.guard and self._talks_params:
+            # The timeouts count in the vehicle's seconds; they also cover a minimum of this
+            # process's own (0.3 s of setpoints, 1 s of heartbeats), so that a simulator running
+            # faster than real time does not fail safe on our scheduling jitter.
+            rate = max(link.clock.rate, 1.0)
+            self.guard = configure_guard(link, max(opts.guard_timeout_s, 0.3 * rate),
+                                         max(opts.gcs_failsafe_timeout_s, 1.0 * rate))  # fmt: skip
+            self.report.guard = self.guard
+            self.event("guard: " + "; ".join(self.guard.lines()))
         first = self.stream.row(0)
         if opts.gimbal:
             self.protocol = link.detect_gimbal(first["gimbal_pitch"], first["gimbal_yaw"])
+            if opts.request_streams and self._talks_params:
+                self.streams = request_streams(link, GIMBAL_RATES_HZ[self.protocol], self.streams)
         self.meta["gimbal_protocol"] = self.protocol
+        self.report.gimbal_protocol = self.protocol
+        self.report.gimbal_frame = getattr(link, "gimbal_frame", None) or ""
+        self.meta["gimbal_frame"] = self.report.gimbal_frame
         ap = veh.autopilot
         airborne = link.armed and -pos.ned[2] > 1.0
         if ap is PX4:
@@ -283,7 +370,7 @@ class _Replay:
         link, opts = self.link, self.opts
         age = link.heartbeat_age()
         if age > opts.link_timeout_s:
-            raise _Abort(f"link lost: no heartbeat for {age:.1f} s (limit {opts.link_timeout_s:.1f} s)")
+            raise _Abort(f"link lost: no heartbeat for {age:.1f} s (limit {opts.link_timeout_s:.1f} s)", silent=True)
         ap = link.autopilot
         if self._offboard and not link.is_mode(ap.offboard_mode):
             raise _Abort(
@@ -322,7 +409,11 @@ class _Replay:
             "yaw_rad": row["yaw"], "yaw_rate_rad_s": row["yaw_rate"],
         })  # fmt: skip
         if self.protocol != "none":
-            link.send_gimbal(row["gimbal_pitch"], row["gimbal_yaw"], self.protocol)
+            if self.protocol == "v2" and self.opts.gimbal_yaw_frame == "earth":
+                # Yaw-locked to north: the gimbal takes out the vehicle's own yaw error.
+                link.send_gimbal(row["gimbal_pitch"], _wrap(row["yaw"] + row["gimbal_yaw"]), "v2", yaw_frame="earth")
+            else:
+                link.send_gimbal(row["gimbal_pitch"], row["gimbal_yaw"], self.protocol)
             self.rec("gimbal_setpoint", t_local, tv, {
                 "plan_t_s": plan_t, "gimbal_pitch_rad": row["gimbal_pitch"], "gimbal_yaw_rad": row["gimbal_yaw"],
             })  # fmt: skip
@@ -345,6 +436,38 @@ class _Replay:
             if done is not None and done():
                 return True
         return done is None
+
+    def _gimbal_error(self, row: dict) -> float | None:
+        """Angle (rad) between the camera's commanded and achieved forward axes, or None."""
+        cam = self.link.camera() if hasattr(self.link, "camera") else None
+        if cam is None:
+            return None
+        from .. import geometry
+
+        want = geometry.forward(np.array([row["yaw"] + row["gimbal_yaw"]]), np.array([row["gimbal_pitch"]]))
+        got = geometry.forward(np.array([cam[0]]), np.array([cam[1]]))
+        return float(geometry.angle_between(want, got)[0])
+
+    def _check_gimbal(self, row: dict) -> None:
+        if self.protocol == "none" or not isinstance(self.link, Link):
+            return
+        tol = self.opts.gimbal_tolerance_rad
+        err = self._gimbal_error(row)
+        if err is None or err > tol:
+            self._hold_until("settle", row, 2.0, lambda: (e := self._gimbal_error(row)) is not None and e <= tol)
+            err = self._gimbal_error(row)
+        if err is None:
+            self.report.gimbal_check = "the vehicle reports no gimbal attitude: the camera's pointing is not verified"
+            self.event(self.report.gimbal_check)
+            return
+        if err > tol:
+            raise _Abort(
+                f"the gimbal does not point where commanded: {math.degrees(err):.1f}° between the commanded and the "
+                f"reported camera axis (tolerance {math.degrees(tol):.1f}°; reports read in the "
+                f"{self.link.gimbal_frame or 'flagged'} frame)"
+            )
+        self.report.gimbal_check = f"verified: camera within {math.degrees(err):.2f}° of the command"
+        self.event(f"gimbal {self.report.gimbal_check}")
 
     def air(self) -> None:
         link, opts = self.link, self.opts
@@ -371,7 +494,7 @@ class _Replay:
             raise _Abort(f"the vehicle is outside the geofence (NED {np.round(pos.ned, 1).tolist()} m)")
         self.event("phase transit")
         rows = transit_rows(pos.ned, yaw, gimbal, first, opts.rate_hz, opts.transit_speed_m_s,
-                            math.radians(opts.transit_yaw_rate_deg_s))  # fmt: skip
+                            opts.transit_yaw_rate_rad_s)  # fmt: skip
         self._stream_rows("transit", rows)
         goal = np.array([first["north"], first["east"], first["down"]])
 
@@ -390,15 +513,17 @@ class _Replay:
                 f"did not reach the plan's start within {opts.settle_timeout_s:.0f} s "
                 f"(still {np.linalg.norm(p.ned - goal):.2f} m away)"
             )
+        self._check_gimbal(_still(first))
         self.event("phase plan")
         self._stream_plan()
         self.event("phase hold")
         self._hold_until("hold", self.end_row, opts.hold_s)
 
     def _stream_plan(self) -> None:
-        stream, rate = self.stream, self.opts.rate_hz
+        stream, rate, link = self.stream, self.opts.rate_hz, self.link
         tv0 = self._tv
         self.meta["plan_start_vehicle_s"] = tv0
+        self.meta["plan_end_time_s"] = self.traj.end_time
         n = len(stream)
         bar = None
         if self.opts.progress:
@@ -409,8 +534,14 @@ class _Replay:
         try:
             while k < n:
                 deadline = tv0 + k / rate
-                self.link.clock.sleep_until(deadline)
-                behind = int((self.link.clock.now() - deadline) * rate)
+                link.clock.sleep_until(deadline)
+                late = link.clock.now() - deadline
+                # A stall counts in the vehicle's seconds (what it flew unattended) and in at
+                # least 0.3 s of ours, so that a simulator running faster than real time does not
+                # take a scheduler hiccup for a frozen companion.
+                if late > self.opts.stall_limit_s and late / max(link.clock.rate, 1e-9) > 0.3:
+                    self._stalled(late)
+                behind = int(late * rate)
                 if behind >= 1:
                     # Late (the computer stalled): skip stale setpoints so that the feed-forward
                     # keeps matching the time they are for.
@@ -428,39 +559,78 @@ class _Replay:
                 bar.close()
         self._tv = tv0 + n / rate
 
-    def abort(self, reason: str, command_hold: bool) -> None:
-        link = self.link
+    def _stalled(self, late_s: float) -> None:
+        """This process fell ``late_s`` vehicle seconds behind the schedule (it froze): the
+        vehicle has been without setpoints meanwhile. Let the reader catch up with what the
+        vehicle said, then abort — without commanding if its failsafe took over."""
+        link, ap = self.link, self.link.autopilot
+        try:
+            link.wait(lambda: link.heartbeat_age() < self.opts.link_timeout_s, 2.0, "a heartbeat after the stall")
+        except FlightError:
+            raise _Abort(f"the companion stalled for {late_s:.1f} s (vehicle time) and the vehicle is silent", silent=True) from None
+        time.sleep(0.05)  # the heartbeat's mode is the newest state once the reader caught up
+        took_over = self._offboard and not link.is_mode(ap.offboard_mode)
+        raise _Abort(
+            f"the companion stalled for {late_s:.1f} s (vehicle time) behind the plan's schedule"
+            + (f"; the vehicle's failsafe took over ({link.mode})" if took_over else ""),
+            command_hold=not took_over,
+        )
+
+    def abort(self, reason: str, command_hold: bool, silent: bool = False) -> None:
+        link, opts = self.link, self.opts
         self.event(f"abort: {reason}")
         if not command_hold:
+            self.hold_mode = f"{link.mode} (the vehicle's own)"
             return
-        mode = link.autopilot.hold_mode
-        if link.heartbeat_age() > self.opts.link_timeout_s:
-            # The downlink is gone; the uplink may not be. Ask anyway, without waiting.
+        ap = link.autopilot
+        if silent or link.heartbeat_age() > opts.link_timeout_s:
+            # The downlink is gone; the uplink may not be. Ask anyway, without waiting, then
+            # wait for the vehicle to speak again and make sure the hold took.
             for _ in range(3):
-                link.send_mode_request(mode)
-            self.event(f"mode {mode} requested without acknowledgement (link lost)")
-            return
-        for candidate in (mode, "LOITER") if mode == "BRAKE" else (mode,):
+                link.send_mode_request(ap.brake_mode)
+            self.event(f"mode {ap.brake_mode} requested without acknowledgement (vehicle silent)")
             try:
-                link.set_mode(candidate, timeout=2.0)
-                self.hold_mode = candidate
-                self.event(f"mode {candidate} set (hold)")
+                link.wait(lambda: link.heartbeat_age() < 0.5 * opts.link_timeout_s, opts.link_recovery_s,
+                          "the vehicle to speak again")  # fmt: skip
+            except FlightError:
+                self.hold_mode = f"{ap.brake_mode} requested blind, unconfirmed (vehicle silent for {opts.link_recovery_s:.0f} s more)"
+                self.event(self.hold_mode)
                 return
-            except FlightError as exc:
-                self.event(f"hold mode {candidate} failed: {exc}")
+            time.sleep(0.05)
+            self.event(f"the vehicle speaks again (mode {link.mode})")
+            if not (link.is_mode(ap.offboard_mode) or link.is_mode(ap.brake_mode)):
+                self.hold_mode = f"{link.mode} (the vehicle's own failsafe)"
+                return
+        try:
+            self.hold_mode = abort_hold(link, opts.pilot_on_sticks, self.event)
+        except FlightError as exc:
+            self.event(f"hold failed: {exc}")
+            for fallback in (ap.brake_mode, ap.hold_mode):
+                try:
+                    link.set_mode(fallback, timeout=2.0)
+                    self.hold_mode = fallback
+                    return
+                except FlightError:
+                    continue
 
     def finish(self) -> None:
         link = self.link
         self._check()  # a link lost during the hold is still an abort
-        mode = link.autopilot.end_mode
-        try:
-            link.set_mode(mode, timeout=2.0)
-            self.hold_mode = mode
-            self.event(f"mode {mode} set (end)")
-        except FlightError as exc:
-            # ArduPilot GUIDED keeps holding the last position target; say so in the log.
-            self.event(f"end mode {mode} failed ({exc}); vehicle holds the final setpoint in {link.mode}")
-            self.hold_mode = link.mode
+        self.hold_mode = end_hold(link, self.end_row, self.opts.pilot_on_sticks, self.event)
+
+    def restore(self) -> list[str]:
+        """Guard parameters and stream rates back as they were (not over a silent link)."""
+        link = self.link
+        problems = []
+        if self.guard is None and self.streams is None:
+            return problems
+        if link.heartbeat_age() > self.opts.link_timeout_s:
+            return ["the vehicle is silent: guard parameters and stream rates left as set"]
+        if self.guard is not None:
+            problems += restore_guard(link, self.guard)
+        if self.streams is not None:
+            problems += restore_streams(link, self.streams)
+        return problems
 
 
 def _run(traj: Trajectory, link: LinkBase, opts: ReplayOptions, on_tick, recorder: FlightRecorder) -> ReplayResult:
@@ -475,13 +645,14 @@ def _run(traj: Trajectory, link: LinkBase, opts: ReplayOptions, on_tick, recorde
                 link.disarm()  # armed on the ground and going nowhere: don't leave the motors live
             except FlightError:
                 pass
+        r.restore()
         raise
     try:
         r.air()
         r.finish()
     except _Abort as exc:
         status, reason = "aborted", exc.reason
-        r.abort(exc.reason, exc.command_hold)
+        r.abort(exc.reason, exc.command_hold, exc.silent)
     except KeyboardInterrupt:
         status, reason = "aborted", "interrupted (Ctrl-C)"
         r.abort(reason, True)
@@ -491,11 +662,13 @@ def _run(traj: Trajectory, link: LinkBase, opts: ReplayOptions, on_tick, recorde
     except BaseException as exc:
         r.abort(f"internal error {type(exc).__name__}: {exc}", True)
         raise
+    restore_problems = r.restore()
     rejections = link.stream_rejections()
     r.meta.update(status=status, reason=reason, hold_mode=r.hold_mode, stream_rejections=rejections,
-                  status_texts=link.status_texts()[-20:])  # fmt: skip
+                  status_texts=link.status_texts()[-20:], preflight=r.report.summary(),
+                  restore_problems=restore_problems)  # fmt: skip
     log = FlightLog(recorder.frame(), dict(r.meta))
-    return ReplayResult(status, reason, log, r.protocol, r.hold_mode)
+    return ReplayResult(status, reason, log, r.protocol, r.hold_mode, r.report, r.traj)
 
 
 def _options(options: ReplayOptions | None, overrides: dict) -> ReplayOptions:
@@ -528,8 +701,9 @@ def replay(traj: Trajectory, connect, log_path=None, options: ReplayOptions | No
     else:
         raise FlightError(f"replay: connect must be a connection string or a Link, got {type(connect).__name__}")
     if owned:
-        # Check the plan before touching the radio.
-        check_limits(traj, opts.limits)
+        # Check the plan before touching the radio (the vehicle's own limits come later).
+        if opts.retime is None and not opts.read_limits:
+            check_limits(traj, opts.limits)
         home = default_home(traj) if opts.home is None else np.asarray(opts.home, float)
         check_geofence(traj, home, opts.fence)
         link = Link(connect, heartbeat_timeout_s=opts.heartbeat_timeout_s, recorder=recorder)

@@ -28,6 +28,7 @@ from studykit.flight import (
 from studykit.flight._mav import PX4_MODES, mavlink, new_encoder
 from studykit.flight.clock import VehicleClock
 from studykit.flight.log import COLUMNS
+from studykit.flight.setpoints import TYPE_MASK_POSITION_YAW
 from studykit.flight.replay import transit_rows
 from studykit.flight.synthetic import orbit_trajectory
 from studykit.model import VehicleLimits
@@ -40,19 +41,25 @@ def test_dry_run_writes_every_message(short_plan, tmp_path):
     msgs = read_dry_run(out)
     names = [m["mavpackettype"] for m in msgs]
     commands = [m["command"] for m in msgs if m["mavpackettype"] == "COMMAND_LONG"]
-    # Gimbal probe, GUIDED, arm, take-off, and LOITER at the end, in that order.
+    # Gimbal probe, GUIDED, arm, take-off, in that order; the end stays in GUIDED (no LOITER).
     assert commands == [mavlink.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, mavlink.MAV_CMD_DO_SET_MODE,
-                        mavlink.MAV_CMD_COMPONENT_ARM_DISARM, mavlink.MAV_CMD_NAV_TAKEOFF,
-                        mavlink.MAV_CMD_DO_SET_MODE]  # fmt: skip
+                        mavlink.MAV_CMD_COMPONENT_ARM_DISARM, mavlink.MAV_CMD_NAV_TAKEOFF]  # fmt: skip
     modes = [m["param2"] for m in msgs if m.get("command") == mavlink.MAV_CMD_DO_SET_MODE]
-    assert modes == [4, 5]  # ArduPilot Copter GUIDED, LOITER
+    assert modes == [4]  # ArduPilot Copter GUIDED
     takeoff = next(m for m in msgs if m.get("command") == mavlink.MAV_CMD_NAV_TAKEOFF)
     assert takeoff["param7"] == pytest.approx(5.0)  # the plan's first altitude
     setpoints = [m for m in msgs if m["mavpackettype"] == "SET_POSITION_TARGET_LOCAL_NED"]
-    assert {m["type_mask"] for m in setpoints} == {2048} and {m["coordinate_frame"] for m in setpoints} == {1}
+    assert {m["type_mask"] for m in setpoints} == {2048, TYPE_MASK_POSITION_YAW}
+    assert {m["coordinate_frame"] for m in setpoints} == {1}
     assert names.index("SET_POSITION_TARGET_LOCAL_NED") > names.index("COMMAND_LONG") + 3  # after take-off
+    # The end: position-only targets at the plan's final position, which GUIDED holds indefinitely.
+    hold = [m for m in setpoints if m["type_mask"] == TYPE_MASK_POSITION_YAW]
+    assert len(hold) == 3 and setpoints[-1]["type_mask"] == TYPE_MASK_POSITION_YAW
     gimbal = [m for m in msgs if m["mavpackettype"] == "GIMBAL_MANAGER_SET_PITCHYAW"]
-    assert len(gimbal) == len(setpoints) and all(m["pitch_rate"] is None and m["yaw_rate"] is None for m in gimbal)
+    assert len(gimbal) == len(setpoints) - len(hold)
+    assert all(m["pitch_rate"] is None and m["yaw_rate"] is None for m in gimbal)
+    # Yaw-locked to north: the gimbal's yaw is the plan's camera heading, flags YAW_LOCK | IN_EARTH_FRAME.
+    assert {m["flags"] for m in gimbal} == {16 | 64}
     # The plan's setpoints are among them, 50 ms apart, ending at the plan's end.
     stream = setpoint_stream(short_plan, rate_hz=20)
     plan_rows = result.log.rows("setpoint").dropna(subset=["plan_t_s"])
@@ -60,6 +67,7 @@ def test_dry_run_writes_every_message(short_plan, tmp_path):
     last = stream.row(len(stream) - 1)
     match = [m for m in setpoints if abs(m["x"] - last["north"]) < 1e-4 and abs(m["y"] - last["east"]) < 1e-4]
     assert match
+    assert hold[-1]["x"] == pytest.approx(last["north"], abs=1e-4) and hold[-1]["z"] == pytest.approx(last["down"], abs=1e-4)
     # The hex is the real MAVLink 2 frame: it decodes to the same message.
     decoded = new_encoder(1, 1).parse_buffer(bytes.fromhex(setpoints[10]["mavlink_hex"]))[0]
     assert decoded.get_type() == "SET_POSITION_TARGET_LOCAL_NED" and decoded.x == pytest.approx(setpoints[10]["x"])
@@ -190,7 +198,13 @@ def test_mission_items_follow_the_plan():
     # pymap3d: 1e-7 deg of latitude is ~1.1 cm here.
     assert wps[0].x == pytest.approx(470000000, abs=2) and wps[0].z == pytest.approx(10.0, abs=1e-3)
     gimbals = [it for it in items if it.command == mavlink.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW]
-    assert len(gimbals) == 5 and all(math.isnan(g.param3) for g in gimbals)
+    assert len(gimbals) == 5
+    # Every param finite (ArduPilot refuses a whole mission for one NaN); headings as CONDITION_YAW.
+    assert all(math.isfinite(v) for it in items for v in (it.param1, it.param2, it.param3, it.param4, it.z))
+    yaws = [it for it in items if it.command == mavlink.MAV_CMD_CONDITION_YAW]
+    assert len(yaws) == 5 and all(it.param4 == 0.0 for it in wps)
+    s = plan.sample(plan.t[0] + np.array([0.0, 5.0, 10.0, 15.0, 20.0]))
+    assert [y.param1 for y in yaws] == pytest.approx(list(np.degrees(s.quad_yaw) % 360.0), abs=1e-3)
     with pytest.raises(FlightError, match="home_geodetic"):
         mission_items(plan, (95.0, 8.0, 0.0))
 
@@ -202,10 +216,29 @@ def test_mission_upload_answers_either_request(make_sim, request_int):
     sim, connect = make_sim(mission_request_int=request_int)
     plan = orbit_trajectory(duration_s=10.0, radius_m=8.0)
     with Link(connect) as link:
-        items = upload_plan(plan, link, spacing_s=2.0)
+        up = upload_plan(plan, link, spacing_s=2.0, acceptance_radius_m=1.0)
     got = sim.mission
-    assert len(got) == len(items) > 10
-    assert [(m.command, m.x, m.y) for m in got] == [(m.command, m.x, m.y) for m in items]
+    assert len(got) == len(up.items) == len(up.read_back) > 10
+    assert [(m.command, m.x, m.y) for m in got[1:]] == [(m.command, m.x, m.y) for m in up.items[1:]]
+    # The read-back names what the autopilot changed: home in item 0, and the acceptance radius it
+    # does not store (param 2 of every waypoint but home).
+    radius = [c for c in up.changes if "param2 (acceptance radius) sent 1, read back 0" in c]
+    n_wp = sum(1 for m in up.items[2:] if m.command == mavlink.MAV_CMD_NAV_WAYPOINT)
+    assert len(radius) == n_wp
+    assert any(c.startswith("item 0 MAV_CMD_NAV_WAYPOINT: z") for c in up.changes)
+    assert len(up.changes) == n_wp + 1
+
+
+def test_mission_with_nan_is_refused_as_ardupilot_does(make_sim):
+    # Issue 13: ArduPilot refused the whole mission for the gimbal items' NaN rates.
+    sim, connect = make_sim()
+    plan = orbit_trajectory(duration_s=6.0, radius_m=8.0)
+    items = mission_items(plan, (47.0, 8.0, 400.0), spacing_s=2.0)
+    bad = next(i for i, it in enumerate(items) if it.command == mavlink.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW)
+    items[bad].param3 = math.nan
+    with Link(connect) as link:
+        with pytest.raises(FlightError, match="MAV_MISSION_INVALID_PARAM3"):
+            link.upload_mission(items)
 
 
 def test_vehicle_clock_fits_rate_and_offset():

@@ -1,4 +1,4 @@
-"""Replays against the simulated vehicle on loopback (in-process, 8x real time)."""
+"""Replays against the simulated vehicle on loopback (in-process, 5x real time)."""
 
 import math
 import time
@@ -15,21 +15,25 @@ from studykit.flight.synthetic import line_trajectory
 pytestmark = pytest.mark.timeout(60)
 
 
+@pytest.mark.slow
 def test_full_replay_tracks_the_plan(make_sim, short_plan, tmp_path):
     sim, connect = make_sim()
     result = replay(short_plan, connect, log_path=tmp_path / "flight.parquet", hold_s=0.5)
     assert result.ok, result.message
-    assert result.hold_mode == "LOITER" and sim.mode == "LOITER"
+    # The end holds without a pilot: GUIDED with a position-only target (not LOITER, which follows
+    # the throttle stick down).
+    assert result.hold_mode == "GUIDED hold" and sim.mode == "GUIDED"
     assert result.gimbal_protocol == "v2"
     log = read_log(tmp_path / "flight.parquet")
     assert log.meta["status"] == "completed"
-    assert log.meta["clock_rate"] == pytest.approx(8.0, rel=0.02)  # scheduled on the vehicle's clock
+    assert log.meta["clock_rate"] == pytest.approx(5.0, rel=0.02)  # scheduled on the vehicle's clock
     sp = log.rows("setpoint")
     plan_sp = sp[sp["plan_t_s"].notna()]
-    assert len(plan_sp) + log.meta["skipped_setpoints"] == 4 * 20 + 1
-    # Setpoints are 50 ms apart on the vehicle's clock even though 8x faster in real time.
+    assert len(plan_sp) + log.meta["skipped_setpoints"] == 5 * 20 + 1
+    # Setpoints are 50 ms apart on the vehicle's clock even though 5x faster in real time.
     assert np.median(np.diff(plan_sp["t_vehicle_s"])) == pytest.approx(0.05, abs=1e-6)
-    assert np.median(np.diff(plan_sp["t_local_s"])) == pytest.approx(0.05 / 8, rel=0.1)
+    # (A loaded test machine slows the simulator below its 5x at times: the tolerance is wide.)
+    assert np.median(np.diff(plan_sp["t_local_s"])) == pytest.approx(0.05 / 5, rel=0.25)
     c = compare(log, short_plan)
     assert c.value("position_m") < 0.3
     assert c.value("camera_angle_deg") < 2.0
@@ -37,14 +41,15 @@ def test_full_replay_tracks_the_plan(make_sim, short_plan, tmp_path):
     fig_path = c.save_figure(tmp_path / "cmp.png")
     assert fig_path.stat().st_size > 10_000
     flown = flown_trajectory(log, short_plan)
-    assert flown.t[0] < 0.05 and flown.t[-1] > 3.95  # telemetry covers the whole plan
+    assert flown.t[0] < 0.05 and flown.t[-1] > 4.95  # telemetry covers the whole plan
     frames = flown.resample(10.0)
     assert len(frames) == math.floor(flown.end_time * 10 + 1e-9) + 1
     assert np.all(np.isfinite(frames.camera_pitch)) and np.all(np.isfinite(frames.position))
 
 
+@pytest.mark.slow
 def test_link_loss_is_detected_within_1_5_s(make_sim):
-    # 24 s of plan at 8x real time: 3 s of real streaming, longer than the 1.5 s limit.
+    # 24 s of plan at 5x real time: 4.8 s of real streaming, longer than the 1.5 s limit.
     plan = line_trajectory(start=(0.0, 5.0, 0.0), end=(20.0, 6.0, 5.0), duration_s=24.0)
     sim, connect = make_sim()
     stopped = {}
@@ -54,18 +59,19 @@ def test_link_loss_is_detected_within_1_5_s(make_sim):
             sim.stop()
             stopped["t"] = time.monotonic()
 
-    result = replay(plan, connect, on_tick=kill_vehicle)
-    detected = time.monotonic() - stopped["t"]
+    result = replay(plan, connect, on_tick=kill_vehicle, link_recovery_s=0.3)
+    detected = time.monotonic() - stopped["t"] - 0.3  # the replay waited 0.3 s for the vehicle to come back
     assert result.status == "aborted" and result.reason.startswith("link lost")
     # Detected when the heartbeat is 1.5 s old: the last one came at most one simulated second
-    # (0.125 s real) before the stop. The slack covers a stalled test machine.
+    # (0.2 s real) before the stop. The slack covers a stalled test machine.
     age = float(result.reason.split("no heartbeat for ")[1].split(" s")[0])
     assert 1.5 <= age <= 1.6
     assert detected <= 1.5 + 0.4
     events = result.log.rows("event")["text"].tolist()
     assert any("requested without acknowledgement" in e for e in events)
+    assert result.hold_mode.startswith("BRAKE requested blind, unconfirmed")
     after = result.log.rows("setpoint")
-    assert after["plan_t_s"].max() < 1.0 + 8 * 1.7  # streaming stopped at detection
+    assert after["plan_t_s"].max() < 1.0 + 5 * 1.7  # streaming stopped at detection
 
 
 def test_ctrl_c_aborts_to_brake_and_stops_streaming(make_sim, short_plan):
@@ -77,7 +83,9 @@ def test_ctrl_c_aborts_to_brake_and_stops_streaming(make_sim, short_plan):
 
     result = replay(short_plan, connect, on_tick=ctrl_c)
     assert result.status == "aborted" and "Ctrl-C" in result.reason
-    assert result.hold_mode == "BRAKE" and sim.mode == "BRAKE"
+    assert result.hold_mode == "BRAKE, then GUIDED hold" and sim.mode == "GUIDED"
+    events = result.log.rows("event")["text"].tolist()
+    assert events.index("mode BRAKE set (abort)") < next(i for i, e in enumerate(events) if e.startswith("GUIDED hold where"))
     n = len(sim.setpoint_receipts())
     time.sleep(0.3)
     assert len(sim.setpoint_receipts()) == n  # nobody streams any more
@@ -92,15 +100,16 @@ def test_pilot_override_stops_streaming_without_commanding(make_sim, short_plan)
 
     result = replay(short_plan, connect, on_tick=rc_switch)
     assert result.status == "aborted" and "left GUIDED (now LOITER)" in result.reason
-    assert result.hold_mode == "" and sim.mode == "LOITER"
+    assert result.hold_mode == "LOITER (the vehicle's own)" and sim.mode == "LOITER"
 
 
 def test_tracking_error_aborts(make_sim, short_plan):
-    # A vehicle that can only accelerate at 0.5 m/s² falls behind a plan that needs 2.3 m/s².
-    sim, connect = make_sim(max_acceleration_m_s2=0.5)
-    result = replay(short_plan, connect, max_tracking_error_m=0.5)
+    # A vehicle that GUIDED limits to 1 m/s (WPNAV_SPEED) falls behind a plan at 2.9 m/s; asked not to
+    # read its limits, the replay flies it and aborts on the tracking error.
+    sim, connect = make_sim(params={"WPNAV_SPEED": 100.0})
+    result = replay(short_plan, connect, max_tracking_error_m=0.5, read_limits=False)
     assert result.status == "aborted" and result.reason.startswith("tracking error")
-    assert sim.mode == "BRAKE"
+    assert sim.mode == "GUIDED" and result.hold_mode == "BRAKE, then GUIDED hold"
 
 
 def test_old_gimbal_falls_back_to_do_mount_control(make_sim, short_plan):

@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 from studykit.errors import FlightError
 from studykit.flight import setpoints as sp
 from studykit.flight._mav import mavlink
-from studykit.flight.link import euler_to_quaternion, quaternion_to_euler
+from studykit.flight.attitude import euler_to_quaternion, quaternion_to_euler
 from studykit.flight.synthetic import line_trajectory
 
 finite = st.floats(-1e4, 1e4, allow_nan=False)
