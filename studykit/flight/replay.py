@@ -44,127 +44,28 @@ from typing import Any
 import numpy as np
 
 from ..errors import FlightError
-from ..model import VehicleLimits
 from ..shot import Trajectory
-from .checks import Geofence, check_geofence, check_limits
+from .attitude import wrap as _wrap
+from .checks import check_geofence, check_limits
 from .dryrun import DryRunLink
 from .guard import configure_guard, restore_guard
 from .holds import abort_hold, end_hold
-from .link import PX4, MULTIROTOR_TYPES, Link, LinkBase
+from .link import MULTIROTOR_TYPES, PX4, Link, LinkBase
 from .log import FlightLog, FlightRecorder
+from .options import ReplayOptions, ReplayResult, TickInfo
 from .params import read_envelope
 from .preflight import PreflightReport, fit_plan
-from .streams import GIMBAL_RATES_HZ, REPLAY_RATES_HZ, request_streams, restore_streams
 from .setpoints import (
-    MAX_RATE_HZ,
-    TYPE_MASK_POS_VEL_ACC_YAW,
-    TYPE_MASK_POS_VEL_ACC_YAW_YAWRATE,
     SetpointStream,
     default_home,
     end_setpoint,
     setpoint_stream,
-    world_to_ned,
 )
+from .streams import GIMBAL_RATES_HZ, REPLAY_RATES_HZ, request_streams, restore_streams
+from .transit import still as _still
+from .transit import transit_rows
 
-__all__ = ["ReplayOptions", "ReplayResult", "TickInfo", "replay", "dry_run"]
-
-
-@dataclasses.dataclass(frozen=True)
-class ReplayOptions:
-    """How to fly a replay. Times in seconds of the vehicle's clock unless said."""
-
-    rate_hz: float = 20.0  # setpoint stream rate, at most 50 Hz
-    home: Any = None  # world position (3,) of the vehicle's local NED origin; default under the start
-    fence: Geofence = dataclasses.field(default_factory=Geofence)
-    limits: VehicleLimits | None = None  # default: the plan's shot's limits
-    yaw_rate_feedforward: bool = False  # also send the yaw rate (type_mask 0 instead of 2048)
-    gimbal: bool = True  # point the gimbal
-    gimbal_yaw_frame: str = "earth"  # "earth": yaw-locked to north (v2); "vehicle": relative to the heading
-    gimbal_tolerance_rad: float = math.radians(3.0)  # the gimbal must point this close before the plan
-    read_limits: bool = True  # read the vehicle's limit parameters and check the plan against them
-    retime: Any = None  # None: refuse a plan beyond the vehicle; "scale"; or replan(shot) -> Trajectory
-    guard: bool = True  # set the autopilot's guard for a silent companion (and restore it)
-    guard_timeout_s: float = 0.5  # GUID_TIMEOUT / COM_OF_LOSS_T
-    gcs_failsafe_timeout_s: float = 3.0  # FS_GCS_TIMEOUT / COM_DL_LOSS_T (vehicle seconds)
-    request_streams: bool = True  # ask for the telemetry needed (and restore the rates after)
-    pilot_on_sticks: bool = False  # a pilot holds the sticks: end and abort in LOITER
-    takeoff_altitude_m: float | None = None  # default: the plan's first altitude (at least 2 m)
-    transit_speed_m_s: float = 3.0
-    transit_yaw_rate_rad_s: float = math.radians(45.0)
-    settle_tolerance_m: float = 0.25
-    settle_speed_m_s: float = 0.3
-    settle_timeout_s: float = 20.0
-    hold_s: float = 2.0
-    max_tracking_error_m: float = 3.0
-    link_timeout_s: float = 1.5  # real seconds without a heartbeat that count as link loss
-    link_recovery_s: float = 10.0  # real seconds to wait for a silent vehicle to confirm the hold
-    stall_limit_s: float = 1.0  # vehicle seconds the companion may fall behind before it aborts
-    arm_timeout_s: float = 60.0  # real seconds of arming retries
-    estimate_timeout_s: float = 90.0  # real seconds to wait for a position estimate
-    heartbeat_timeout_s: float = 10.0
-    progress: bool = False  # tqdm bar over the plan's setpoints
-
-    def __post_init__(self) -> None:
-        if not (isinstance(self.rate_hz, (int, float)) and 0 < self.rate_hz <= MAX_RATE_HZ):
-            raise FlightError(f"ReplayOptions.rate_hz must be in (0, {MAX_RATE_HZ}] Hz, got {self.rate_hz!r}")
-        positive = ("transit_speed_m_s", "transit_yaw_rate_rad_s", "settle_tolerance_m", "settle_speed_m_s",
-                    "settle_timeout_s", "max_tracking_error_m", "link_timeout_s", "arm_timeout_s",
-                    "estimate_timeout_s", "heartbeat_timeout_s", "gimbal_tolerance_rad", "guard_timeout_s",
-                    "gcs_failsafe_timeout_s", "link_recovery_s", "stall_limit_s")  # fmt: skip
-        for name in positive:
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise FlightError(f"ReplayOptions.{name} must be a positive number, got {v!r}")
-        if not (isinstance(self.hold_s, (int, float)) and self.hold_s >= 0):
-            raise FlightError(f"ReplayOptions.hold_s must be >= 0 s, got {self.hold_s!r}")
-        if not isinstance(self.fence, Geofence):
-            raise FlightError(f"ReplayOptions.fence must be a Geofence, got {type(self.fence).__name__}")
-        if self.gimbal_yaw_frame not in ("earth", "vehicle"):
-            raise FlightError(f"ReplayOptions.gimbal_yaw_frame must be 'earth' or 'vehicle', got {self.gimbal_yaw_frame!r}")
-        if self.retime not in (None, "scale") and not callable(self.retime):
-            raise FlightError(f"ReplayOptions.retime must be None, 'scale' or a callable replan(shot), got {self.retime!r}")
-
-    @property
-    def type_mask(self) -> int:
-        return TYPE_MASK_POS_VEL_ACC_YAW_YAWRATE if self.yaw_rate_feedforward else TYPE_MASK_POS_VEL_ACC_YAW
-
-
-@dataclasses.dataclass(frozen=True)
-class TickInfo:
-    """Passed to ``on_tick`` before each setpoint: the phase (``pre-offboard``,
-    ``transit``, ``settle``, ``plan``, ``hold``), the index in it, the plan time (NaN
-    outside the plan) and the vehicle time the setpoint is for."""
-
-    phase: str
-    index: int
-    plan_t: float
-    vehicle_t: float
-
-
-@dataclasses.dataclass(frozen=True, eq=False)
-class ReplayResult:
-    """``status`` is ``completed`` or ``aborted``; ``reason`` says why it aborted;
-    ``hold_mode`` is the mode the replay left the vehicle in (or "" when it could not or
-    should not command one); ``log`` the telemetry log."""
-
-    status: str
-    reason: str
-    log: FlightLog
-    gimbal_protocol: str
-    hold_mode: str
-    preflight: PreflightReport | None = None
-    plan: Trajectory | None = None  # the plan flown (retimed when it was)
-
-    @property
-    def ok(self) -> bool:
-        return self.status == "completed"
-
-    @property
-    def message(self) -> str:
-        if self.ok:
-            return f"replay completed; vehicle left in {self.hold_mode or 'its current mode'}"
-        held = f"vehicle holding: {self.hold_mode}" if self.hold_mode else "no mode commanded"
-        return f"replay aborted: {self.reason} ({held}; streaming stopped)"
+__all__ = ["ReplayOptions", "ReplayResult", "TickInfo", "dry_run", "replay", "transit_rows"]
 
 
 class _Abort(Exception):
@@ -173,57 +74,6 @@ class _Abort(Exception):
         self.reason = reason
         self.command_hold = command_hold
         self.silent = silent  # the vehicle is not answering: commands go out blind
-
-
-@dataclasses.dataclass
-class _Row:
-    sp: dict
-    plan_t: float
-
-
-def _quintic(tau: np.ndarray, T: float):
-    s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
-    ds = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / T
-    dds = (60 * tau - 180 * tau**2 + 120 * tau**3) / T**2
-    return s, ds, dds
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
-
-
-def transit_rows(start_ned, start_yaw, start_gimbal, goal: dict, rate_hz: float, speed_m_s: float,
-                 yaw_rate_rad_s: float) -> list[dict]:  # fmt: skip
-    """Setpoints (dicts as :meth:`SetpointStream.row`) of a rest-to-rest quintic move from
-    the vehicle's state to the setpoint ``goal``; its peak speed is ``speed_m_s``."""
-    p0 = np.asarray(start_ned, float)
-    p1 = np.array([goal["north"], goal["east"], goal["down"]])
-    dist = float(np.linalg.norm(p1 - p0))
-    dyaw = _wrap(goal["yaw"] - start_yaw)
-    dgim = np.array([goal["gimbal_pitch"] - start_gimbal[0], _wrap(goal["gimbal_yaw"] - start_gimbal[1])])
-    # A quintic's peak rate is 15/8 of its mean rate.
-    T = max(2.0, 1.875 * dist / speed_m_s, 1.875 * abs(dyaw) / yaw_rate_rad_s, 1.875 * float(np.max(np.abs(dgim))))
-    n = int(math.ceil(T * rate_hz)) + 1
-    tau = np.linspace(0.0, 1.0, n)
-    s, ds, dds = _quintic(tau, T)
-    rows = []
-    for k in range(n):
-        p = p0 + (p1 - p0) * s[k]
-        v = (p1 - p0) * ds[k]
-        a = (p1 - p0) * dds[k]
-        rows.append({
-            "t": math.nan, "north": p[0], "east": p[1], "down": p[2], "vn": v[0], "ve": v[1], "vd": v[2],
-            "an": a[0], "ae": a[1], "ad": a[2], "yaw": _wrap(start_yaw + dyaw * s[k]), "yaw_rate": dyaw * ds[k],
-            "gimbal_pitch": start_gimbal[0] + dgim[0] * s[k], "gimbal_yaw": _wrap(start_gimbal[1] + dgim[1] * s[k]),
-        })  # fmt: skip
-    return rows
-
-
-def _still(row: dict) -> dict:
-    r = dict(row)
-    for k in ("vn", "ve", "vd", "an", "ae", "ad", "yaw_rate"):
-        r[k] = 0.0
-    return r
 
 
 class _Replay:
