@@ -98,6 +98,18 @@ class PlannerOptions:
     dense_samples_per_stage: int = 4
     dense_tolerance: float = 0.02
 
+    # scene-aware planning, plan(..., scene=...) (see studykit.planner.scene_terms): the camera
+    # keeps clearance_m from every triangle (checked exactly between the stages); the methods
+    # in occlusion_methods also pay w_occlusion for geometry within occlusion_distance_m of
+    # the line of sight; the scene's distance grid has scene_resolution_m spacing; keyframes
+    # closer than the clearance raise a ShotError unless push_out_keyframes moves them (warns)
+    clearance_m: float = 4.0
+    occlusion_methods: tuple = ("ours",)
+    w_occlusion: float = 1.0
+    occlusion_distance_m: float = 2.0
+    scene_resolution_m: float = 2.0
+    push_out_keyframes: bool = False
+
     def __post_init__(self) -> None:
         def fail(name: str, expected: str) -> None:
             raise PlannerArgumentError(f"PlannerOptions.{name} must be {expected}, got {getattr(self, name)!r}")
@@ -133,6 +145,12 @@ class PlannerOptions:
         for name in positive:
             if getattr(self, name) <= 0:
                 fail(name, "> 0")
+        if self.clearance_m < 0:
+            fail("clearance_m", ">= 0 m")
+        if self.scene_resolution_m <= 0 or self.occlusion_distance_m <= 0:
+            fail("scene_resolution_m" if self.scene_resolution_m <= 0 else "occlusion_distance_m", "> 0 m")
+        if not isinstance(self.occlusion_methods, tuple) or not all(isinstance(m, str) for m in self.occlusion_methods):
+            fail("occlusion_methods", "a tuple of method names")
         weights = [f.name for f in dataclasses.fields(self) if f.name.startswith("w_")]
         for name in weights:
             if getattr(self, name) < 0:
