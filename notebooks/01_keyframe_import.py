@@ -66,13 +66,15 @@ people
 
 # %% [markdown]
 # ## Keyframes over the scene
-# Each keyframe drawn from above with its view direction, one map per scene.
+# One panel per shot (the first 12 of each scene): the keyframe cameras from above in their
+# order, each with its view direction, and the targets it frames.
 
 # %%
 scenes = workflow.load_scenes(table["scene"])
 for name, group in table.groupby("scene"):
-    fig = render.top_down_map(scenes[name], shots=list(group["shot"]), width_px=300 if SMALL else 800)
-    out.figure(fig, f"map-{name}", f"Keyframes in scene {name}")
+    fig = figures.keyframe_maps_figure(scenes[name], list(group["shot"]), max_shots=12,
+                                       width_px=400 if SMALL else 1000)
+    out.figure(fig, f"map-{name}", f"Keyframes in scene {name}, one shot per panel")
     display(fig)
 
 # %% [markdown]

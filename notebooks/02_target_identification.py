@@ -102,9 +102,15 @@ if EVALUATE:
     with batch.make_executor(WORKERS or (1 if SMALL else None)) as executor:
         per_keyframe = example_study.evaluate_identification(sample, resolution=RESOLUTION, saliency_model=SALIENCY_MODEL,
                                                              executor=executor, cache=root / "cache")
+    correct = per_keyframe[per_keyframe["correct"]]
     evaluation = (per_keyframe.groupby(["box", "assign"], sort=False)
                   .agg(keyframes=("correct", "size"), correct_share=("correct", "mean"), median_iou=("iou", "median"))
+                  .join(correct.groupby(["box", "assign"], sort=False).agg(median_iou_when_correct=("iou", "median")))
                   .reset_index())
     out.table(evaluation, "evaluation", f"Target identification on {len(sample)} shots: box choice x assignment rule "
-              "(simulated participants)")
+              "(simulated participants)",
+              caption="correct_share: keyframes whose assigned cylinder lies mostly on the object the participant "
+                      "framed. iou: volume IoU of the fitted cylinder and the object's true bounding cylinder, counted "
+                      "as 0 when the keyframe got no target or a wrong one, so median_iou is 0 whenever fewer than "
+                      "half of the keyframes are right; median_iou_when_correct is the fit of the right ones.")
     display(evaluation)

@@ -28,7 +28,7 @@ METHODS = ["ours", "ours-cf", "ang", "lookat"]
 N = None  # planner horizon in stages; None: 100 (30 when SMALL)
 WORKERS = None  # processes; None: one per CPU (1 when SMALL)
 DASK = None  # None: local process pool; "local": a Dask LocalCluster; or a scheduler address
-FIG6_SHOT = None  # shot id of the Fig. 6 comparison; None: the first shot with a close approach
+FIG6_SHOT = None  # shot id of the Fig. 6 comparison; None: by the rule below (largest ang-vs-ours discrepancy)
 METRICS_FPS = 15.0  # frames per second at which framing and visibility are evaluated
 
 # %%
@@ -57,30 +57,42 @@ result = batch.plan_all(list(table["shot"]), METHODS, options, executor=executor
 print(result)
 plans = workflow.plans_table(result, table)
 workflow.save_plans(plans, root / "plans", options)
-failed = result.table().query("not ok")
-out.note(f"{len(plans)} of {len(result)} plans solved ({result.n_cached} from the cache); failed: "
-         f"{', '.join(failed['job']) or 'none'}.")
+failed = workflow.failed_plans(result)
+out.note(f"{len(plans)} of {len(result)} plans solved ({result.n_cached} from the cache); "
+         f"{len(failed)} failed" + (" (listed below with their reasons)." if len(failed) else "."))
+if len(failed):
+    out.table(failed, "failed", "Plans that failed, with the full reason", key=True)
 out.table(workflow.timings_table(plans), "timings", "Solver wall-clock times (differ between runs)")
 failed
 
 # %% [markdown]
 # ## Fig. 6: one shot, every method
-# Frames of each method's video (thirds lines, target box), the paths from above, and the target's screen position over time against the desired one.
+# Frames of each method's video (thirds lines, target box), the paths from above, and the
+# target's screen position over time against the desired one. The shot is chosen by a rule,
+# not by hand: among the shots every method solved, the one where `ang` departs most from
+# `ours` (the paper's discrepancy, §8.1) — where the methods visibly disagree.
 
 # %%
-close = [s.shot_id for s in table["shot"] if s.metadata.get("close_approach")]
-fig6 = FIG6_SHOT or (close[0] if close else table["shot_id"][0])
+if FIG6_SHOT:
+    fig6, rule = FIG6_SHOT, f"chosen by hand (FIG6_SHOT = {FIG6_SHOT!r})"
+else:
+    fig6, gap, n_complete = workflow.representative_shot(plans, METHODS, reference="ours", baseline="ang")
+    rule = (f"the largest ang-vs-ours discrepancy ({gap:.0f} m + °) among the {n_complete} shots "
+            f"that all {len(METHODS)} methods solved")
+out.note(f"Fig. 6 shows {fig6}: {rule}.")
+print(fig6, "-", rule)
 trajs = {r.method: r.trajectory for r in plans.itertuples() if r.shot_id == fig6}
 scene = scenes[table.set_index("shot_id").loc[fig6, "scene"]]
 strip = render.frame_strip(scene, list(trajs.values()), **STRIP)
-out.figure(strip, "fig6-frames", f"Fig. 6 — frames per method ({fig6})")
+out.figure(strip, "fig6-frames", f"Fig. 6 — frames per method ({fig6})", caption=f"Shot {fig6}: {rule}.")
 strip
 
 # %%
 paths = render.top_down_map(scene, list(trajs.values()), width_px=300 if SMALL else 700)
 out.figure(paths, "fig6-paths", f"Fig. 6 — paths from above ({fig6})")
 screen = figures.screen_position_figure(trajs)
-out.figure(screen, "fig6-screen", f"Fig. 6 — target screen position over time ({fig6})")
+out.figure(screen, "fig6-screen", f"Fig. 6 — target screen position over time ({fig6})", key=True,
+           caption=f"Shot {fig6}: {rule}. Grey dashed: the desired position (drawn under the methods).")
 display(paths, screen)
 
 # %% [markdown]

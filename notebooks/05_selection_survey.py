@@ -27,7 +27,7 @@ OUT_DIR = "study-output"
 BASELINES = ["ang", "lookat"]
 K = None  # items per baseline; None: 5 (1 when SMALL)
 STUDY_SEED = 2021  # left/right placement seed recorded in the study definition
-RESOLUTION = None  # None: (256, 144) ((160, 90) when SMALL); a real study: (1280, 720)
+RESOLUTION = None  # None: the demo's (320, 180) ((160, 90) when SMALL); a real study: [1280, 720] (render_items' default)
 FPS = None  # None: 10 (5 when SMALL); a real study: 30
 WORKERS = None  # processes; None: one per CPU (1 when SMALL)
 DASK = None  # None: local processes; "local" or a scheduler address: Dask
@@ -45,11 +45,11 @@ import matplotlib.figure
 import os
 from pathlib import Path
 
-from studykit import batch, study
+from studykit import batch, render, study
 from studykit.pipeline import workflow
 
 K = K or (1 if SMALL else 5)
-RESOLUTION = tuple(RESOLUTION or ((160, 90) if SMALL else (256, 144)))
+RESOLUTION = tuple(RESOLUTION or ((160, 90) if SMALL else (320, 180)))
 FPS = FPS or (5 if SMALL else 10)
 out = StudyOutput(root, "05-survey", "5. Clip selection and questionnaires")
 plans = workflow.load_plans(root / "plans")
@@ -67,14 +67,19 @@ ranking = pd.concat([study.select_clips(plans, b, k=len(planned["ours"] & planne
 selection = ranking[ranking["rank"] <= K].reset_index(drop=True)
 out.table(ranking, "ranking", "Discrepancy to ours of every shot, per baseline")
 out.table(selection, "selection", f"Selected comparisons ({K} per baseline)")
-fig = matplotlib.figure.Figure(figsize=(6.5, 3), dpi=110)
+fig = matplotlib.figure.Figure(figsize=(6.5, 3.2), dpi=110)
 ax = fig.subplots()
 for baseline, g in ranking.groupby("baseline", sort=False):
-    ax.plot(g["rank"], g["discrepancy"], "o-", ms=3, label=baseline)
-ax.axvline(K + 0.5, color="k", ls=":", lw=1)
-ax.set_xlabel("rank"), ax.set_ylabel("discrepancy (m + deg)"), ax.legend()
-ax.set_title("Discrepancy to ours; items left of the dotted line", fontsize=9)
-out.figure(fig, "discrepancy", "Discrepancy ranking per baseline")
+    ax.plot(g["rank"], g["discrepancy"], "-", marker=render.METHOD_MARKERS.get(baseline, "o"), ms=3,
+            color=render.method_colour(baseline), label=f"{baseline} vs ours")
+ax.axvline(K + 0.5, color="k", ls=":", lw=1, label=f"the {K} items per baseline (left)")
+ax.set_xlabel("rank of the shot (1 = largest discrepancy)")
+ax.set_ylabel("discrepancy score")
+ax.legend(fontsize=8)
+ax.set_title("Discrepancy to ours per shot: Σ over 101 stages of position gap (m) + view-angle gap (°)", fontsize=8)
+out.figure(fig, "discrepancy", "Discrepancy ranking per baseline (the paper's §8.1 selection)",
+           caption="The paper's score adds metres of camera-position gap and degrees of view-angle gap at 101 "
+                   "matching stages; it ranks shots and has no unit of its own.")
 display(selection, fig)
 
 # %% [markdown]
@@ -85,8 +90,21 @@ media = root / "survey" / "media"
 with batch.make_executor(WORKERS or (1 if SMALL else None), DASK) as executor:
     files = workflow.render_survey_items(selection, plans, media, fps=FPS, resolution=RESOLUTION,
                                          target_resolution=RESOLUTION, executor=executor)
+cost = files.attrs["render"]
 files["path"] = [Path(os.path.relpath(p, root)).as_posix() for p in files["path"]]  # relative: same on every machine
 out.table(files, "media", "Media of the questionnaire items")
+n_clips = int((files["kind"] == "clip").sum())
+# CPU time grows with pixels x frames; the 1280x720, 30 fps set of a real study, scaled from this run
+scale = (1280 * 720 * 30) / (RESOLUTION[0] * RESOLUTION[1] * FPS)
+out.note(f"Survey clips rendered at {RESOLUTION[0]}x{RESOLUTION[1]}, {FPS:g} fps for the demo: {n_clips} clip files, "
+         f"{cost['cpu_s']:.0f} s CPU ({cost['wall_s']:.0f} s wall, {cost['jobs']} shots in parallel). A perceptual study "
+         f"needs 1280x720 at 30 fps (the default of studykit.study.render_items): about {cost['cpu_s'] * scale / 3600:.1f} "
+         f"CPU hours for these items (x{scale:.0f} pixels x frames). Render them with "
+         f"`python -m studykit.pipeline.demo --only 05 06 --param RESOLUTION=[1280,720] --param FPS=30` "
+         f"(add --param DASK=<scheduler address> for a Dask cluster), or every plan's clip with "
+         f"`studykit batch render {OUT_DIR}/plans -o clips-720p --resolution 1280x720 --fps 30 [--dask ADDRESS]`.",
+         name="resolution", key=True)
+print(f"{n_clips} clips, {cost['cpu_s']:.0f} s CPU")
 files.head()
 
 # %% [markdown]

@@ -20,10 +20,12 @@ from studykit.errors import AnalysisError
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-__all__ = ["plot_results", "save_figure"]
+__all__ = ["METHOD_COLOURS", "METHOD_MARKERS", "plot_results", "save_figure"]
 
-_MARKERS = {"ang": "o", "lookat": "s", "ours-cf": "^"}
-_COLOURS = {"ang": "#1f77b4", "lookat": "#d62728", "ours-cf": "#2ca02c"}
+#: The colour and marker of each method, the same as ``studykit.render.METHOD_COLOURS`` (the
+#: analysis imports nothing of the renderer; a test checks that the two tables agree).
+METHOD_COLOURS = {"ours": "#2ca02c", "ours-cf": "#9467bd", "ang": "#1f77b4", "lookat": "#d62728"}
+METHOD_MARKERS = {"ours": "o", "ours-cf": "^", "ang": "s", "lookat": "D"}
 
 
 def _ci_columns(table: pd.DataFrame, ci: str) -> tuple[str, str]:
@@ -39,7 +41,8 @@ def _ci_columns(table: pd.DataFrame, ci: str) -> tuple[str, str]:
 
 def plot_results(
     table: pd.DataFrame, *, ci: str = "t", title: str | None = None,
-    figsize: tuple[float, float] = (6.0, 3.6),
+    figsize: tuple[float, float] = (6.0, 3.6), colours: dict[str, str] | None = None,
+    note: str | None = None,
 ) -> Figure:
     """Figure 8 from :func:`results_table`: one point per questionnaire × comparison.
 
@@ -47,6 +50,8 @@ def plot_results(
     preference score on −2…2 (positive = OURS preferred) with its confidence interval
     (``ci="t"`` or ``"boot"``); stars above each interval from ``p_holm`` if the table has
     it, else ``p_val``. The title says SIMULATED DATA when the table is simulated.
+    ``colours`` overrides :data:`METHOD_COLOURS` per comparison; ``note`` is printed under
+    the axes (e.g. the simulator's parameters that produced the answers).
     """
     from matplotlib.figure import Figure
 
@@ -76,8 +81,9 @@ def plot_results(
         low = rows[low_col].to_numpy(dtype=float)
         high = rows[high_col].to_numpy(dtype=float)
         ax.errorbar(
-            xs, mean, yerr=[mean - low, high - mean], fmt=_MARKERS.get(comparison, "D"),
-            color=_COLOURS.get(comparison, "0.2"), capsize=4, label=comparison_label(comparison),
+            xs, mean, yerr=[mean - low, high - mean], fmt=METHOD_MARKERS.get(comparison, "v"),
+            color={**METHOD_COLOURS, **(colours or {})}.get(comparison, "0.2"), capsize=4,
+            label=comparison_label(comparison),
         )
         for x, h, mark in zip(xs, high, rows["stars"], strict=True):
             ax.annotate(mark, (x, h), xytext=(0, 3), textcoords="offset points",
@@ -96,6 +102,8 @@ def plot_results(
     ):
         text = f"{text} — {SIMULATED_TITLE}"
     ax.set_title(text, fontsize=10)
+    if note:
+        fig.text(0.01, 0.0, note, fontsize=7, color="0.3", ha="left", va="top", wrap=True)
     return fig
 
 

@@ -27,11 +27,13 @@ from studykit.analysis.responses import (
 )
 from studykit.errors import AnalysisError, StudykitWarning
 
-__all__ = ["simulate_responses", "DEFAULT_PREFERENCE"]
+__all__ = ["simulate_responses", "simulated_respondent", "simulated_answer", "DEFAULT_PREFERENCE",
+           "PAPER_EXPERIENCE"]
 
 DEFAULT_PREFERENCE: dict[str, float] = {"ang": 0.5, "lookat": 0.8}
 # Shares of the paper's 518 respondents (§8.1): 12 professional, 116 hobby, 390 none.
-_PAPER_EXPERIENCE = {"professional": 12 / 518, "hobby": 116 / 518, "none": 390 / 518}
+PAPER_EXPERIENCE = {"professional": 12 / 518, "hobby": 116 / 518, "none": 390 / 518}
+_PAPER_EXPERIENCE = PAPER_EXPERIENCE
 _GENDERS = ("female", "male", "prefer not to say")
 _GENDER_SHARE = (202 / 518, 314 / 518, 2 / 518)
 
@@ -47,6 +49,48 @@ def _preference_of(
         f"simulate_responses: preference has no entry for comparison {comparison!r} "
         f"(or ({questionnaire!r}, {comparison!r}))"
     )
+
+
+def _shares(experience_share: Mapping[str, float] | None) -> tuple[list[str], np.ndarray]:
+    share = dict(PAPER_EXPERIENCE if experience_share is None else experience_share)
+    if set(share) - set(EXPERIENCE_LEVELS) or not np.isclose(sum(share.values()), 1.0):
+        raise AnalysisError(
+            f"simulate_responses: experience_share {share} must give probabilities summing "
+            f"to 1 over {list(EXPERIENCE_LEVELS)}"
+        )
+    return list(share), np.array(list(share.values()), dtype=float)
+
+
+def _demographics(rng: np.random.Generator, levels: list[str], probabilities: np.ndarray) -> dict:
+    return {
+        "age": int(np.clip(round(rng.normal(22.6, 3.2)), 17, 70)),
+        "gender": str(rng.choice(_GENDERS, p=_GENDER_SHARE)),
+        "experience": str(rng.choice(levels, p=probabilities)),
+    }
+
+
+def simulated_respondent(rng: np.random.Generator, *, participant_sd: float = 0.4,
+                         experience_share: Mapping[str, float] | None = None) -> dict:
+    """One SIMULATED respondent: ``shift`` (their own lean towards OURS, normal with SD
+    ``participant_sd``) and demographics ``age``, ``gender``, ``experience`` (the paper's
+    shares by default), drawn from ``rng`` in the same way as :func:`simulate_responses`."""
+    levels, probabilities = _shares(experience_share)
+    shift = float(rng.normal(0.0, participant_sd))
+    return {"shift": shift, **_demographics(rng, levels, probabilities)}
+
+
+def simulated_answer(rng: np.random.Generator | None, preference: float, shift: float, ours_right: bool, *,
+                     answer_sd: float = 0.9, noise: float | None = None) -> int:
+    """The 1–5 answer of a SIMULATED respondent to one item: the latent score
+    ``preference + shift + noise`` (``noise`` drawn from N(0, ``answer_sd``) with ``rng``
+    unless given) rounded to −2 … 2 (positive = OURS preferred), written on the Likert scale
+    of the side OURS is on (5 = right clip much better)."""
+    if noise is None:
+        if rng is None:
+            raise AnalysisError("simulated_answer: give rng or noise")
+        noise = rng.normal(0.0, answer_sd)
+    value = float(np.clip(np.rint(preference + shift + noise), -2, 2))
+    return int(3 + value if ours_right else 3 - value)
 
 
 def simulate_responses(
@@ -122,14 +166,7 @@ def simulate_responses(
             "simulate_responses: comparisons must name at least one baseline other than "
             f"'ours', got {list(comparisons)}"
         )
-    share = dict(_PAPER_EXPERIENCE if experience_share is None else experience_share)
-    if set(share) - set(EXPERIENCE_LEVELS) or not np.isclose(sum(share.values()), 1.0):
-        raise AnalysisError(
-            f"simulate_responses: experience_share {share} must give probabilities summing "
-            f"to 1 over {list(EXPERIENCE_LEVELS)}"
-        )
-    levels = list(share)
-    probabilities = np.array([share[level] for level in levels], dtype=float)
+    levels, probabilities = _shares(experience_share)
 
     rng = np.random.default_rng(seed)
     clock = pd.Timestamp(start)
@@ -141,11 +178,7 @@ def simulate_responses(
         placement_seed = int(rng.integers(0, 2**31 - 1))
         placement = np.random.default_rng(placement_seed)
         shift = rng.normal(0.0, participant_sd)
-        demographics = {
-            "age": int(np.clip(round(rng.normal(22.6, 3.2)), 17, 70)),
-            "gender": str(rng.choice(_GENDERS, p=_GENDER_SHARE)),
-            "experience": str(rng.choice(levels, p=probabilities)),
-        }
+        demographics = _demographics(rng, levels, probabilities)
         answered = (
             list(questionnaires) if answers_per_participant == "all"
             else [str(rng.choice(list(questionnaires)))]

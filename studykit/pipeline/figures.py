@@ -1,4 +1,5 @@
-"""The study notebooks' plots that belong to no single library: the paper's Fig. 6 middle row
+"""The study notebooks' plots that belong to no single library: keyframe maps as small
+multiples (one shot per panel), the paper's Fig. 6 middle row
 (target screen position over time per method, with the desired position), the feasibility
 plot (speed, acceleration, yaw rate and gimbal pitch over time against the vehicle limits),
 the identification picture (point cloud, clusters and fitted cylinders) and the camera path
@@ -16,11 +17,14 @@ from collections.abc import Mapping
 import numpy as np
 
 from ..errors import ShotError
-from ..geometry import project, world_to_view
+from ..geometry import forward, project, world_to_view
 from ..model import VehicleLimits
+from ..render import METHOD_COLOURS, METHOD_MARKERS, method_colour
 
 __all__ = [
     "METHOD_COLOURS",
+    "METHOD_MARKERS",
+    "keyframe_maps_figure",
     "screen_position_figure",
     "feasibility_figure",
     "identification_figure",
@@ -29,8 +33,6 @@ __all__ = [
     "saliency_figure",
 ]
 
-#: One colour per method, shared by every plot of the study.
-METHOD_COLOURS = {"ours": "#2ca02c", "ours-cf": "#9467bd", "ang": "#1f77b4", "lookat": "#d62728"}
 
 
 def _figure(**kw):
@@ -53,7 +55,7 @@ def _as_dict(trajectories) -> dict[str, object]:
 def _target_screen(traj, fps: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Times (F,), projected target centre ``u``, ``v`` (F,) (NaN behind the camera) and the
     progress θ of every frame."""
-    from ..planner import reference
+    from ..framing import reference
 
     shot = traj.shot
     smp = traj.resample(fps)
@@ -73,29 +75,27 @@ def screen_position_figure(trajectories, *, fps: float = 15.0, rule: str = "thir
     crosses mark the participant's intended position at each keyframe. Outside ±1 the
     target centre has left the image (shaded).
     """
-    from ..planner import reference
+    from ..framing import reference
 
     trajs = _as_dict(trajectories)
     first = next(iter(trajs.values()))
     shot = first.shot
     if shot is None or not shot.has_targets:
         raise ShotError("screen_position_figure: the trajectories' shot needs a target on every keyframe")
-    fig = _figure(figsize=(7.5, 4.2), dpi=110)
+    fig = _figure(figsize=(7.5, 4.6), dpi=110)
     axes = fig.subplots(2, 1, sharex=True)
-    desired = None
-    for method, traj in trajs.items():
-        t, u, v, theta = _target_screen(traj, fps)
-        colour = METHOD_COLOURS.get(method, None)
-        axes[0].plot(t, u, color=colour, label=method, lw=1.4)
-        axes[1].plot(t, v, color=colour, lw=1.4)
-        if desired is None:
-            directions = reference.direction_spline(shot, rule)(theta)
-            du, dv = project(directions, shot.fov_y, shot.aspect)
-            desired = (t, du, dv)
-            knots = reference.chord_knots(shot.positions)
-            kf_t = np.interp(knots, theta, t)
-    axes[0].plot(desired[0], desired[1], "k--", lw=1, label=f"desired ({rule})")
-    axes[1].plot(desired[0], desired[2], "k--", lw=1)
+    lines = {method: _target_screen(traj, fps) for method, traj in trajs.items()}
+    # the desired position first, wide, light and at the bottom, so no method hides under it
+    t, _, _, theta = lines[next(iter(lines))]
+    du, dv = project(reference.direction_spline(shot, rule)(theta), shot.fov_y, shot.aspect)
+    kf_t = np.interp(reference.chord_knots(shot.positions), theta, t)
+    axes[0].plot(t, du, color="0.55", ls="--", lw=2.6, alpha=0.6, zorder=1, label=f"desired ({rule})")
+    axes[1].plot(t, dv, color="0.55", ls="--", lw=2.6, alpha=0.6, zorder=1)
+    for i, (method, (t, u, v, _)) in enumerate(lines.items()):
+        style = dict(color=method_colour(method, i), lw=1.3, zorder=3 + i, marker=METHOD_MARKERS.get(method, "x"),
+                     markevery=(i * 3, max(1, len(t) // 12)), ms=4, mfc="white")
+        axes[0].plot(t, u, label=method, **style)
+        axes[1].plot(t, v, **style)
     intended = [(kt, kf.intended_screen) for kt, kf in zip(kf_t, shot.keyframes) if kf.intended_screen is not None]
     if intended:
         axes[0].plot([k for k, _ in intended], [s[0] for _, s in intended], "kx", ms=7, label="intended (keyframes)")
@@ -107,8 +107,8 @@ def screen_position_figure(trajectories, *, fps: float = 15.0, rule: str = "thir
         ax.set_ylabel(name)
         ax.grid(alpha=0.3)
     axes[1].set_xlabel("time (s)")
-    axes[0].legend(loc="upper right", fontsize=7, ncol=3)
-    fig.suptitle(title or f"Target screen position over time — {shot.shot_id}", fontsize=10)
+    axes[0].legend(loc="lower left", bbox_to_anchor=(0.0, 1.02), fontsize=7, ncol=6, frameon=False)
+    fig.suptitle(title or f"Target screen position over time — {shot.shot_id}", fontsize=10, y=1.02)
     fig.tight_layout()
     return fig
 
@@ -127,7 +127,7 @@ def feasibility_figure(trajectories, limits: VehicleLimits | None = None, *, sam
         n = max(2, int(traj.end_time * samples_per_s) + 1)
         s = traj.sample(traj.t[0] + np.linspace(0.0, traj.end_time, n))
         t = s.t - s.t[0]
-        colour = METHOD_COLOURS.get(method, None)
+        colour = method_colour(method, len(axes[0].lines))
         axes[0].plot(t, s.speed, color=colour, label=method, lw=1.2)
         axes[1].plot(t, np.linalg.norm(s.acceleration, axis=1), color=colour, lw=1.2)
         axes[2].plot(t, np.degrees(s.quad_yaw_rate), color=colour, lw=1.2)
@@ -144,8 +144,9 @@ def feasibility_figure(trajectories, limits: VehicleLimits | None = None, *, sam
         ax.set_ylabel(label, fontsize=8)
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("time (s)")
-    axes[0].legend(loc="upper right", fontsize=7, ncol=4)
-    fig.suptitle(title or "Feasibility: planned motion against the vehicle limits (red)", fontsize=10)
+    axes[0].plot([], [], **red, label="vehicle limit")
+    axes[0].legend(loc="lower left", bbox_to_anchor=(0.0, 1.02), fontsize=7, ncol=5, frameon=False)
+    fig.suptitle(title or "Feasibility: planned motion against the vehicle limits (red)", fontsize=10, y=1.01)
     fig.tight_layout()
     return fig
 
@@ -226,6 +227,70 @@ def camera_path_figure(shot, *, title: str | None = None, arrow_m: float | None 
     ax2.set_ylabel("height (m)")
     ax2.grid(alpha=0.3)
     fig.suptitle(title or f"Camera path of {shot.shot_id}", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def keyframe_maps_figure(scene, shots, *, columns: int = 4, max_shots: int | None = 12, width_px: int = 900,
+                         margin_m: float = 40.0, title: str | None = None):
+    """The keyframes of ``shots`` over ``scene`` from above, one shot per panel (a small
+    multiple): camera positions joined in keyframe order with their view directions, the
+    targets (yellow circles) and the shot id; at most ``max_shots`` panels (the first ones).
+
+    The scene is rendered once (:func:`studykit.render.render_top_down`, ``width_px`` wide over
+    all shots' footprint) and each panel shows its shot's part of it, square, with
+    ``margin_m`` around. East is to the right, north up.
+    """
+    from matplotlib.patches import Circle
+
+    from ..render import render_top_down
+
+    shots = list(shots)
+    if not shots:
+        raise ShotError("keyframe_maps_figure: give at least one shot")
+    shown = shots[:max_shots] if max_shots else shots
+
+    def footprint(s):
+        pts = [s.positions] + [np.array([kf.target.center]) for kf in s.keyframes if kf.target is not None]
+        return np.concatenate(pts)
+
+    allp = np.concatenate([footprint(s) for s in shown])
+    extent = (allp[:, 2].min() - margin_m, allp[:, 2].max() + margin_m,
+              allp[:, 0].min() - margin_m, allp[:, 0].max() + margin_m)
+    image, ext = render_top_down(scene, extent, width_px)
+    cols = min(columns, len(shown))
+    rows = int(math.ceil(len(shown) / cols))
+    fig = _figure(figsize=(2.3 * cols, 2.45 * rows + 0.4), dpi=110)
+    axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False)).ravel()
+    for ax in axes:
+        ax.axis("off")
+    for ax, s in zip(axes, shown):
+        ax.axis("on")
+        ax.imshow(image, extent=ext, interpolation="bilinear")
+        pts = footprint(s)
+        ec, nc = (pts[:, 2].min() + pts[:, 2].max()) / 2, (pts[:, 0].min() + pts[:, 0].max()) / 2
+        half = max(np.ptp(pts[:, 2]), np.ptp(pts[:, 0])) / 2 + margin_m
+        kp = s.positions
+        ax.plot(kp[:, 2], kp[:, 0], "-", color="white", lw=1.0, alpha=0.9)
+        for i, kf in enumerate(s.keyframes):
+            f = forward(kf.yaw, 0.0)
+            ax.annotate("", xy=(kf.position[2] + f[2] * half * 0.35, kf.position[0] + f[0] * half * 0.35),
+                        xytext=(kf.position[2], kf.position[0]),
+                        arrowprops=dict(arrowstyle="-|>", lw=0.9, color="black", mutation_scale=7))
+            ax.text(kf.position[2], kf.position[0], f" {i}", fontsize=6, color="black")
+            if kf.target is not None:
+                ax.add_patch(Circle((kf.target.center[2], kf.target.center[0]), kf.target.radius,
+                                    fill=False, ec="#ffd21f", lw=1.2))
+        ax.plot(kp[:, 2], kp[:, 0], "o", ms=3.5, mfc="white", mec="black", mew=0.6, ls="none")
+        ax.set_xlim(ec - half, ec + half)
+        ax.set_ylim(nc - half, nc + half)
+        ax.set_aspect("equal")
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_title(f"{s.shot_id} ({len(s.keyframes)} kf, {2 * half:.0f} m)", fontsize=7, pad=2)
+    more = f"; the first {len(shown)} of {len(shots)} shots" if len(shown) < len(shots) else ""
+    fig.suptitle(title or f"Keyframes from above: position, view direction (arrow), target (yellow){more}",
+                 fontsize=9)
     fig.tight_layout()
     return fig
 

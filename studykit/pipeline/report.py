@@ -3,10 +3,15 @@
 Every notebook of a study writes what a reader should see through a :class:`StudyOutput`
 for its section (``"03-planning"``): tables as CSV, figures as PNG (and SVG), short notes and
 media files (clips), each with a title, plus a manifest that keeps their order. The report
-builder (:func:`build_report`) then turns the whole folder into one HTML page: every table
-and figure, section by section, the parameters each notebook ran with, and the environment
-(Python, platform, package versions, git commit). Figures are embedded, so the page stands
-alone; clips are linked relative to the page.
+builder (:func:`build_report`) then turns the whole folder into one HTML page: the key results
+first (items marked ``key=True``), then every table and figure, section by section, the
+parameters each notebook ran with, and the environment (Python, platform, package versions,
+git commit).
+
+The report travels: figures are embedded in the page, and every clip and CSV it links is
+copied next to it into ``<report stem>_files/`` (``reports/index_files/`` for
+``reports/index.html``) with relative links, so the folder holding the page can be zipped,
+moved or served as it is.
 
 Layout of a study output folder::
 
@@ -24,6 +29,8 @@ from __future__ import annotations
 
 import base64
 import datetime as _dt
+import math
+import shutil
 import html
 import importlib.metadata
 import json
@@ -140,9 +147,11 @@ class StudyOutput:
         self.items.append(item)
         self._save()
 
-    def table(self, frame, name: str, title: str, caption: str = "", float_format: str = "%.6g") -> Path:
+    def table(self, frame, name: str, title: str, caption: str = "", float_format: str = "%.6g",
+              key: bool = False) -> Path:
         """Write a pandas DataFrame to ``tables/<section>/<name>.csv`` (no index, floats with
-        ``float_format``, so equal numbers give equal bytes) and list it in the report."""
+        ``float_format``, so equal numbers give equal bytes) and list it in the report;
+        ``key=True`` also shows it among the key results at the top of the report."""
         import pandas as pd
 
         if not isinstance(frame, pd.DataFrame):
@@ -150,11 +159,13 @@ class StudyOutput:
         path = self.root / "tables" / self.section / f"{_check_name(name, 'table name')}.csv"
         with atomic_write(path) as fh:
             frame.to_csv(fh, index=False, float_format=float_format, lineterminator="\n")
-        self._add({"kind": "table", "name": name, "title": title, "caption": caption, "path": path.relative_to(self.root).as_posix()})
+        self._add({"kind": "table", "name": name, "title": title, "caption": caption,
+                   "path": path.relative_to(self.root).as_posix(), **({"key": True} if key else {})})
         return path
 
-    def figure(self, fig, name: str, title: str, caption: str = "", dpi: int = 110) -> Path:
-        """Save a matplotlib figure as PNG (and SVG) under ``figures/<section>/`` and list it."""
+    def figure(self, fig, name: str, title: str, caption: str = "", dpi: int = 110, key: bool = False) -> Path:
+        """Save a matplotlib figure as PNG (and SVG) under ``figures/<section>/`` and list it
+        (``key=True``: also among the key results at the top of the report)."""
         if not hasattr(fig, "savefig"):
             raise ReportError(f"StudyOutput.figure({name!r}): expected a matplotlib Figure, got {type(fig).__name__}")
         base = self.root / "figures" / self.section / _check_name(name, "figure name")
@@ -166,7 +177,8 @@ class StudyOutput:
         with atomic_write(base.with_suffix(".svg"), "wb") as fh, matplotlib.rc_context({"svg.hashsalt": "studykit"}):
             fig.savefig(fh, format="svg", bbox_inches="tight", metadata={"Date": None})
         path = base.with_suffix(".png")
-        self._add({"kind": "figure", "name": name, "title": title, "caption": caption, "path": path.relative_to(self.root).as_posix()})
+        self._add({"kind": "figure", "name": name, "title": title, "caption": caption,
+                   "path": path.relative_to(self.root).as_posix(), **({"key": True} if key else {})})
         return path
 
     def image(self, source: str | os.PathLike, name: str, title: str, caption: str = "") -> Path:
@@ -181,9 +193,11 @@ class StudyOutput:
         self._add({"kind": "media", "name": name, "title": title, "caption": caption, "path": path.relative_to(self.root).as_posix()})
         return path
 
-    def note(self, text: str, name: str | None = None) -> None:
-        """A short paragraph of text in the report (plain text, escaped)."""
-        self._add({"kind": "note", "name": name or f"note-{len(self.items)}", "text": str(text)})
+    def note(self, text: str, name: str | None = None, key: bool = False) -> None:
+        """A short paragraph of text in the report (plain text, escaped); ``key=True`` also
+        shows it among the key results at the top."""
+        self._add({"kind": "note", "name": name or f"note-{len(self.items)}", "text": str(text),
+                   **({"key": True} if key else {})})
 
     def _inside(self, source: str | os.PathLike, what: str) -> Path:
         path = Path(source).resolve()
@@ -256,7 +270,39 @@ def _load_sections(root: Path) -> list[dict[str, Any]]:
     return sections
 
 
-def _table_html(path: Path, max_rows: int) -> tuple[str, int]:
+#: Tables with more columns than this are folded (click to open); the CSV link stays visible.
+WIDE_COLUMNS = 10
+
+
+def _is_p_column(name: str) -> bool:
+    n = name.lower()
+    return n in ("p", "p_val", "pval", "p_value", "p-unc", "p_holm", "p_adj") or n.startswith(("p_holm", "p_adj"))
+
+
+def _format_number(x: Any, column: str) -> str:
+    """Digits a reader can take in: p-values to 3 decimals (below 0.001 as 1.2e-05), other
+    numbers to 3 significant digits (at most 1 decimal above 100), integers as they are."""
+    if isinstance(x, bool) or x is None:
+        return "" if x is None else str(x)
+    if isinstance(x, int) or (isinstance(x, float) and x.is_integer() and abs(x) < 1e15 and not _is_p_column(column)):
+        return f"{int(x):d}"
+    if not isinstance(x, float):
+        return str(x)
+    if math.isnan(x):
+        return ""
+    if math.isinf(x):
+        return "∞" if x > 0 else "−∞"
+    if _is_p_column(column):
+        return f"{x:.3f}" if x >= 0.001 else f"{x:.1e}"
+    a = abs(x)
+    if a >= 100:
+        return f"{x:.1f}"
+    if a >= 0.01 or a == 0:
+        return f"{x:.3g}" if a < 1 else f"{x:.2f}" if a < 10 else f"{x:.1f}"
+    return f"{x:.2e}"
+
+
+def _table_html(path: Path, max_rows: int) -> tuple[str, int, int]:
     import pandas as pd
 
     try:
@@ -264,8 +310,17 @@ def _table_html(path: Path, max_rows: int) -> tuple[str, int]:
     except (OSError, ValueError) as exc:
         raise ReportError(f"{path}: table cannot be read as CSV ({exc})") from None
     shown = frame.head(max_rows)
-    text = shown.to_html(index=False, border=0, classes="data", na_rep="", float_format=lambda x: f"{x:.4g}")
-    return text, len(frame)
+    head = "".join(f"<th>{html.escape(str(c))}</th>" for c in shown.columns)
+    rows = []
+    for rec in shown.itertuples(index=False):
+        cells = []
+        for col, value in zip(shown.columns, rec):
+            text = _format_number(value.item() if hasattr(value, "item") else value, str(col))
+            cls = " class='text'" if isinstance(value, str) and len(value) > 24 else ""
+            cells.append(f"<td{cls}>{html.escape(text)}</td>")
+        rows.append("<tr>" + "".join(cells) + "</tr>")
+    text = f"<table class='data'><thead><tr>{head}</tr></thead><tbody>{''.join(rows)}</tbody></table>"
+    return text, len(frame), len(frame.columns)
 
 
 def _data_uri(path: Path) -> str:
@@ -275,7 +330,20 @@ def _data_uri(path: Path) -> str:
     return f"data:{mime};base64," + base64.b64encode(path.read_bytes()).decode("ascii")
 
 
-def _render_item(item: Mapping[str, Any], root: Path, out_dir: Path, max_rows: int) -> str:
+def _publish(path: Path, root: Path, files_dir: Path, out_dir: Path) -> str:
+    """Copy ``path`` (inside the study folder ``root``) to the same place under ``files_dir``
+    unless an equal copy is there, and return its link relative to the page's folder."""
+    target = files_dir / path.resolve().relative_to(root.resolve())
+    src = path.stat()
+    if not (target.is_file() and target.stat().st_size == src.st_size and target.stat().st_mtime >= src.st_mtime):
+        target.parent.mkdir(parents=True, exist_ok=True)
+        tmp = target.with_name(f".{target.name}.tmp")
+        shutil.copy2(path, tmp)
+        os.replace(tmp, target)
+    return Path(os.path.relpath(target, out_dir)).as_posix()
+
+
+def _render_item(item: Mapping[str, Any], root: Path, out_dir: Path, max_rows: int, files_dir: Path | None = None) -> str:
     kind = item.get("kind")
     title = html.escape(str(item.get("title", item.get("name", ""))))
     caption = item.get("caption") or ""
@@ -284,34 +352,41 @@ def _render_item(item: Mapping[str, Any], root: Path, out_dir: Path, max_rows: i
         return f'<p class="note">{html.escape(item.get("text", ""))}</p>'
     path = root / str(item.get("path", ""))
     if not path.is_file():
-        return f'<p class="missing">{title}: file {html.escape(str(path))} is missing</p>'
-    rel = html.escape(os.path.relpath(path, out_dir))
+        return f'<p class="missing">{title}: file {html.escape(str(item.get("path", "")))} is missing from the study folder</p>'
+    files_dir = files_dir if files_dir is not None else out_dir / "index_files"
     if kind == "table":
-        table, n = _table_html(path, max_rows)
-        more = f" (first {max_rows} of {n} rows)" if n > max_rows else f" ({n} rows)"
-        return (
-            f'<figure class="table"><figcaption><b>{title}</b>{more} — <a href="{rel}">CSV</a></figcaption>'
-            f'<div class="scroll">{table}</div>{cap}</figure>'
-        )
+        rel = html.escape(_publish(path, root, files_dir, out_dir))
+        table, n, n_cols = _table_html(path, max_rows)
+        more = f" (first {max_rows} of {n} rows" if n > max_rows else f" ({n} rows"
+        more += f", {n_cols} columns)"
+        head = f'<b>{title}</b>{more} — <a href="{rel}">CSV</a>'
+        if n_cols > WIDE_COLUMNS:
+            return (f'<figure class="table"><details><summary>{head} <span class="hint">(wide table: click to '
+                    f'show)</span></summary><div class="scroll">{table}</div></details>{cap}</figure>')
+        return f'<figure class="table"><figcaption>{head}</figcaption><div class="scroll">{table}</div>{cap}</figure>'
     if kind == "figure":
         return f'<figure><img alt="{title}" src="{_data_uri(path)}"><figcaption><b>{title}</b></figcaption>{cap}</figure>'
     if kind == "media":
+        rel = html.escape(_publish(path, root, files_dir, out_dir))
         return (
-            f'<figure><video controls preload="metadata" src="{rel}"></video>'
+            f'<figure><video controls muted preload="metadata" src="{rel}"></video>'
             f'<figcaption><b>{title}</b> — <a href="{rel}">{html.escape(path.name)}</a></figcaption>{cap}</figure>'
         )
     raise ReportError(f"{root}: section item {item.get('name')!r} has unknown kind {kind!r} (table, figure, media, note)")
 
 
 _CSS = """
-body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}
-h1{margin-bottom:.2em} h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:2em}
+body{font-family:system-ui,sans-serif;max-width:1340px;margin:1.2em auto;padding:0 1em;color:#222}
+h1{margin:.1em 0 .2em} h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:2em}
 figure{margin:1.2em 0} img{max-width:100%} video{max-width:100%;max-height:360px}
 .scroll{overflow-x:auto} table.data{border-collapse:collapse;font-size:.85em}
-table.data th,table.data td{padding:.2em .6em;border-bottom:1px solid #e4e4e4;text-align:right}
-table.data th{background:#f4f4f4} .caption,.note{color:#444} .missing{color:#b00}
-.sim{background:#fff3cd;border:1px solid #e0c36c;padding:.6em 1em}
-code,pre{background:#f6f6f6} pre{padding:.6em;overflow-x:auto} nav li{margin:.15em 0}
+table.data th,table.data td{padding:.15em .55em;border-bottom:1px solid #e4e4e4;text-align:right;white-space:nowrap}
+table.data td.text{white-space:normal;text-align:left;min-width:24em;max-width:60em}
+table.data th{background:#f4f4f4} .caption,.note{color:#444} .missing{color:#b00} .hint{color:#777;font-size:.85em}
+.sim{background:#fff3cd;border:1px solid #e0c36c;padding:.4em 1em;margin:.4em 0}
+#key{border:1px solid #cfd8e3;background:#f8fafc;padding:.2em 1em;margin-top:.6em}
+#key h2{margin-top:.4em} #key figure{margin:.6em 0} #key img{max-height:420px}
+summary{cursor:pointer} code,pre{background:#f6f6f6} pre{padding:.6em;overflow-x:auto} nav li{margin:.15em 0}
 """
 
 
@@ -326,9 +401,11 @@ def build_report(
     """Build the HTML report of the study output folder ``root`` into ``out``.
 
     Reads ``root/run.json`` (parameters and notebook timings, when the demo wrote it) and
-    every section manifest; embeds figures, shows tables (the first ``max_rows`` rows, with a
-    link to the full CSV) and links media. ``env`` overrides :func:`environment` (tests).
-    Returns the path written.
+    every section manifest; shows the items marked ``key`` first, embeds figures, shows
+    tables (the first ``max_rows`` rows, numbers to sensible digits, tables wider than
+    :data:`WIDE_COLUMNS` folded, each with a link to its full CSV) and links media; the CSVs
+    and media are copied into ``<out stem>_files/`` beside ``out``, so the page's folder stands
+    alone. ``env`` overrides :func:`environment` (tests). Returns the path written.
     """
     root = Path(root)
     out = Path(out)
@@ -340,6 +417,7 @@ def build_report(
     env = dict(env) if env is not None else environment()
     out_dir = out.resolve().parent
     out_dir.mkdir(parents=True, exist_ok=True)
+    files_dir = out_dir / f"{out.stem}_files"
 
     parts = [
         "<!doctype html><html lang='en'><head><meta charset='utf-8'>",
@@ -351,16 +429,23 @@ def build_report(
     git = env.get("git", {})
     commit = git.get("commit") or "unknown"
     dirty = " (with uncommitted changes)" if git.get("dirty") else ""
-    parts.append(
-        f"<p>Study folder <code>{html.escape(str(root))}</code>; built {built} from studykit "
-        f"{html.escape(str(env.get('studykit')))} at commit <code>{html.escape(commit)}</code>{dirty}.</p>"
-    )
+    key_items = [(s, i) for s in sections for i in s["items"] if i.get("key")]
     if run.get("simulated", False):
         parts.append(
             "<p class='sim'><b>SIMULATED DATA.</b> The participants' keyframes and the survey responses in this "
-            "report were generated by studykit's seeded simulators (studykit.datasets.example_study, "
-            "studykit.analysis.simulate_responses); they are not real participants.</p>"
+            "report were generated by studykit's seeded simulators (studykit.datasets.example_study; simulated "
+            "respondents answering the built survey through its HTTP API, studykit.pipeline.respondents); they are "
+            "not real people, and the preferences they express are inputs of the simulation.</p>"
         )
+    if key_items:
+        parts.append("<section id='key'><h2>Key results</h2>")
+        for s, item in key_items:
+            parts.append(_render_item(item, root, out_dir, max_rows, files_dir))
+        parts.append("</section>")
+    parts.append(
+        f"<p>Study folder <code>{html.escape(root.name)}</code>; built {built} from studykit "
+        f"{html.escape(str(env.get('studykit')))} at commit <code>{html.escape(commit)}</code>{dirty}.</p>"
+    )
     parts.append("<nav><h2>Contents</h2><ol>")
     for s in sections:
         parts.append(f"<li><a href='#{html.escape(s['section'])}'>{html.escape(str(s.get('title', s['section'])))}</a></li>")
@@ -371,7 +456,7 @@ def build_report(
         if not s["items"]:
             parts.append("<p class='missing'>This notebook wrote no tables or figures.</p>")
         for item in s["items"]:
-            parts.append(_render_item(item, root, out_dir, max_rows))
+            parts.append(_render_item(item, root, out_dir, max_rows, files_dir))
         parts.append("</section>")
 
     parts.append("<section id='parameters'><h2>Parameters</h2>")

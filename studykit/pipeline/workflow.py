@@ -37,6 +37,8 @@ __all__ = [
     "identify_all",
     "save_sessions",
     "plans_table",
+    "failed_plans",
+    "representative_shot",
     "save_plans",
     "load_plans",
     "without_timings",
@@ -145,6 +147,44 @@ def plans_table(result, table):
         rows.append({"shot_id": shot_id, "participant": r["participant"], "expertise": r["expertise"],
                      "scene": r["scene"], "method": method, "trajectory": job.value})
     return pd.DataFrame(rows, columns=["shot_id", "participant", "expertise", "scene", "method", "trajectory"])
+
+
+def failed_plans(result):
+    """The plans of a planning batch that failed: ``shot_id, method, reason`` with the full
+    error message (the solver's status, the violated check), one row per failed plan."""
+    import pandas as pd
+
+    rows = []
+    for name, r in result.results.items():
+        if not r.ok:
+            shot_id, _, method = name.rpartition("/")
+            rows.append({"shot_id": shot_id, "method": method, "reason": str(r.error or "unknown error")})
+    return pd.DataFrame(rows, columns=["shot_id", "method", "reason"])
+
+
+def representative_shot(plans, methods: Sequence[str], *, reference: str = "ours", baseline: str = "ang") -> tuple[str, float, int]:
+    """The shot the Fig. 6 comparison shows, by a stated rule: among the shots that every
+    method of ``methods`` solved, the one whose ``baseline`` plan differs most from its
+    ``reference`` plan (:func:`studykit.metrics.discrepancy`, paper §8.1) — where the methods
+    visibly disagree. Ties go to the smaller shot id. Returns ``(shot_id, discrepancy,
+    number of fully solved shots)``; raises :class:`WorkflowError` when no shot has every plan.
+    """
+    from ..metrics import discrepancy
+
+    wanted = set(methods) | {reference, baseline}
+    best = None
+    complete = 0
+    for shot_id, group in plans.groupby("shot_id", sort=True):
+        by_method = dict(zip(group["method"], group["trajectory"]))
+        if not wanted <= set(by_method):
+            continue
+        complete += 1
+        d = discrepancy(by_method[reference], by_method[baseline])
+        if best is None or d > best[1]:
+            best = (shot_id, d)
+    if best is None:
+        raise WorkflowError(f"representative_shot: no shot has a plan for every method of {sorted(wanted)}")
+    return best[0], float(best[1]), complete
 
 
 def _is_wall_clock(key: str) -> bool:
@@ -297,10 +337,10 @@ def _render_items_job(selection, plans, scene: str, out_folder: str, options: di
 def render_survey_items(selection, plans, media_folder: str | os.PathLike, *, executor=None,
                         max_workers: int | None = None, progress: bool = True, **options):
     """:func:`studykit.study.render_items` for every selected comparison, one batch job per
-    comparison (so clips render in parallel). ``options`` go to ``render_items`` (``fps``,
-    ``resolution``, ...). Not cached by the batch layer: ``render_items`` itself keeps the
-    files of an earlier run of the same comparison. Returns its table of files, in
-    selection order."""
+    selected shot (so shots render in parallel, and a shot selected for both baselines renders
+    its ``ours`` clips once). ``options`` go to ``render_items`` (``fps``, ``resolution``,
+    ...). Not cached by the batch layer: ``render_items`` itself keeps the files of an earlier
+    run of the same comparison. Returns its table of files, in selection order."""
     import pandas as pd
 
     from .. import batch
@@ -308,20 +348,35 @@ def render_survey_items(selection, plans, media_folder: str | os.PathLike, *, ex
     media = str(Path(media_folder).resolve())
     Path(media).mkdir(parents=True, exist_ok=True)
     scene_of = dict(zip(plans["shot_id"], plans["scene"]))
+    missing = sorted(set(selection["shot_id"]) - set(scene_of))
+    if missing:
+        raise WorkflowError(f"render_survey_items: selected shots {missing} have no plans")
     jobs = []
-    for i, row in enumerate(selection.itertuples(index=False)):
-        one = selection.iloc[[i]].reset_index(drop=True)
-        mine = plans[plans["shot_id"] == row.shot_id][["shot_id", "participant", "method", "trajectory"]].reset_index(drop=True)
-        if row.shot_id not in scene_of:
-            raise WorkflowError(f"render_survey_items: selected shot {row.shot_id!r} has no plans")
+    for shot_id, rows in selection.groupby("shot_id", sort=False):
+        mine = plans[plans["shot_id"] == shot_id][["shot_id", "participant", "method", "trajectory"]].reset_index(drop=True)
+        rows = rows.reset_index(drop=True)
         jobs.append(batch.Job(
-            name=f"{row.baseline}-{row.rank}",
+            name=shot_id,
             func=_render_items_job,
-            kwargs={"selection": one, "plans": mine, "scene": scene_of[row.shot_id], "out_folder": media, "options": dict(options)},
-            inputs={"selection": one.to_dict("records"),
+            kwargs={"selection": rows, "plans": mine, "scene": scene_of[shot_id], "out_folder": media, "options": dict(options)},
+            inputs={"selection": rows.to_dict("records"),
                     "plans": [{"method": m, "traj": batch.trajectory_inputs(t)} for m, t in zip(mine["method"], mine["trajectory"])],
-                    "scene": batch.scene_inputs(scene_of[row.shot_id]), "out_folder": media, "options": options},
+                    "scene": batch.scene_inputs(scene_of[shot_id]), "out_folder": media, "options": options},
             code=batch.RENDER_CODE + ("studykit.study",),
         ))
-    result = batch.run(jobs, executor, cache=False, max_workers=max_workers, progress=progress, desc="rendering survey items")
-    return pd.DataFrame([rec for records in result.values().values() for rec in records])
+    result = batch.run(jobs, executor, cache=False, max_workers=max_workers, progress=progress,
+                       desc=f"rendering survey items ({len(jobs)} shots)")
+    files = pd.DataFrame([rec for records in result.values().values() for rec in records])
+    order = {item: i for i, item in enumerate(_item_ids(selection))}
+    files = files.sort_values("item", key=lambda s: s.map(order), kind="stable").reset_index(drop=True)
+    jobs_table = result.table()
+    # what the rendering cost, for scaling it to another resolution (the report's note)
+    files.attrs["render"] = {"cpu_s": float(jobs_table["cpu_seconds"].fillna(0).sum()),
+                             "wall_s": float(result.wall_s), "jobs": len(jobs)}
+    return files
+
+
+def _item_ids(selection) -> list[str]:
+    from ..study.definition import item_id_for
+
+    return [item_id_for(b, r) for b, r in zip(selection["baseline"], selection["rank"])]

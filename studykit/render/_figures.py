@@ -17,9 +17,23 @@ from ._overlays import current_keyframe, projected_target_box
 from ._shade import Look, shade_rays
 from ._video import save_png
 
-__all__ = ["render_keyframes", "frame_strip", "top_down_map", "render_top_down", "save_figure"]
+__all__ = ["METHOD_COLOURS", "METHOD_MARKERS", "method_colour", "render_keyframes", "frame_strip", "top_down_map",
+           "render_top_down", "save_figure"]
 
-_METHOD_COLORS = {"ours": "#d62728", "ours-cf": "#ff7f0e", "ang": "#1f77b4", "lookat": "#2ca02c"}
+#: One colour per planning method for every figure of studykit (matplotlib's tab10 colours).
+#: ``studykit.analysis.plot`` keeps its own copy (the analysis imports nothing of the
+#: planner or renderer); tests/notebooks/test_figures.py checks that the tables agree and
+#: cover every method of the planner's registry.
+METHOD_COLOURS = {"ours": "#2ca02c", "ours-cf": "#9467bd", "ang": "#1f77b4", "lookat": "#d62728"}
+#: A marker per method, so that paths stay apart where they coincide and in grey print.
+METHOD_MARKERS = {"ours": "o", "ours-cf": "^", "ang": "s", "lookat": "D"}
+_SPARE = ("#8c564b", "#e377c2", "#bcbd22", "#17becf", "#ff7f0e")
+
+
+def method_colour(method: str, index: int = 0) -> str:
+    """The colour of ``method`` (:data:`METHOD_COLOURS`); a method outside the table (a new
+    one, or a label) gets a spare colour by its position ``index``."""
+    return METHOD_COLOURS.get(method, _SPARE[index % len(_SPARE)])
 
 
 def _figure(**kw):
@@ -180,10 +194,12 @@ def top_down_map(scene: Scene, trajectories=(), shots=(), *, extent=None, width_
     ax.imshow(img, extent=ext, interpolation="bilinear")
     for i, t in enumerate(trajs):
         label = _label(t, i)
-        color = _METHOD_COLORS.get(label, f"C{i}")
-        # later trajectories dashed and thinner, so that coinciding paths stay visible
+        color = method_colour(label, i)
+        # later trajectories dashed and thinner, with a marker every tenth of the path, so
+        # that coinciding paths stay visible
         ax.plot(t.position[:, 2], t.position[:, 0], color=color, lw=max(1.0, 2.4 - 0.5 * i),
-                ls=("-", "--", ":", "-.")[i % 4], label=label)
+                ls=("-", "--", ":", "-.")[i % 4], label=label, marker=METHOD_MARKERS.get(label, "x"),
+                markevery=max(1, len(t.position) // 10), ms=4, mfc="white")
     for s in shot_list:
         kp = s.positions
         ax.plot(kp[:, 2], kp[:, 0], "o", ms=5, mfc="white", mec="black", mew=0.8, ls="none")

@@ -11,13 +11,17 @@ questionnaire this writes, in the media layout :func:`studykit.study.build_surve
   the first keyframe that frames it, with its projected box drawn so viewers know which
   object is meant (the paper showed viewers the targets before each item).
 
-Both clips of a pair use the same renderer settings, so they differ only by trajectory.
+Both clips of a pair use the same renderer settings, so they differ only by trajectory. A clip
+is rendered once per (shot, participant, method, questionnaire) and call: when both baselines
+select the same shot, the ``ours`` clips of the second item are hard links (or copies) of the
+first item's, not a second rendering. The default resolution is the study's, 1280×720.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import shutil
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -76,6 +80,16 @@ def _prepare_item_folder(folder: Path, meta: dict, overwrite: bool) -> None:
     folder.mkdir(parents=True, exist_ok=True)
 
 
+def _reuse(source: Path, path: Path) -> None:
+    """``path`` becomes the same file as ``source`` (a hard link; a copy where links fail)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.unlink(missing_ok=True)
+    try:
+        os.link(source, path)
+    except OSError:
+        shutil.copyfile(source, path)
+
+
 def render_items(
     selection,
     plans,
@@ -101,6 +115,9 @@ def render_items(
     recorded in ``<item>/item.json``) are kept unless ``overwrite``; a folder holding
     another comparison is an error unless ``overwrite`` (then its files are replaced).
 
+    Each distinct clip (shot, participant, method, questionnaire) is rendered once per call
+    and linked into the other items that show it; ``progress`` shows a bar over the clips.
+
     Returns a DataFrame ``item, questionnaire, kind, method, path`` (kind ``clip`` or
     ``target``; method empty for targets) of every file of the media folder.
     """
@@ -123,7 +140,10 @@ def render_items(
     manifest = []
 
     rows = list(frame.itertuples(index=False))
-    for row in tqdm(rows, desc="survey items", unit="item", disable=not progress):
+    rendered: dict[tuple[str, str, str, str], Path] = {}  # (shot, participant, method, q) -> first file
+    n_clips = len({(str(r.shot_id), m, q) for r in rows for m in (reference, r.baseline) for q in questionnaires})
+    bar = tqdm(total=n_clips, desc="survey clips", unit="clip", disable=not progress)
+    for row in rows:
         participant = "" if pd.isna(row.participant) else str(row.participant)
         item = item_id_for(row.baseline, row.rank)
         trajectories = {}
@@ -157,9 +177,16 @@ def render_items(
             overlays = [intended_cross()] if q == "INTENT" else []
             for method, traj in trajectories.items():
                 path = out / clip_path(item, method, q)
-                if overwrite or not path.is_file():
-                    render_video(scene, traj, path, fps=fps, resolution=resolution, overlays=overlays,
-                                 shadows=shadows, antialias=antialias, progress=False)
+                key = (str(row.shot_id), participant, method, q)
+                if key in rendered:
+                    if rendered[key] != path and (overwrite or not path.is_file()):
+                        _reuse(rendered[key], path)
+                else:
+                    if overwrite or not path.is_file():
+                        render_video(scene, traj, path, fps=fps, resolution=resolution, overlays=overlays,
+                                     shadows=shadows, antialias=antialias, progress=False)
+                    rendered[key] = path
+                    bar.update(1)
                 manifest.append({"item": item, "questionnaire": q, "kind": "clip", "method": method, "path": str(path)})
         for j, (kf, target) in enumerate(targets):
             path = out / target_path(item, j)
@@ -169,4 +196,5 @@ def render_items(
                 save_png(image, path)
             manifest.append({"item": item, "questionnaire": "", "kind": "target", "method": "", "path": str(path)})
         atomic_write_text(folder / ITEM_META, json.dumps(meta, indent=2) + "\n", make_dirs=False, error=SurveyError)
+    bar.close()
     return pd.DataFrame(manifest, columns=["item", "questionnaire", "kind", "method", "path"])

@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import html
 import json
+import os
 import re
 
 import numpy as np
@@ -48,11 +49,13 @@ def test_report_shows_every_item_parameters_and_environment(tmp_path):
     root = tmp_path / "study"
     _study(root)
     page = report.build_report(root, tmp_path / "reports" / "index.html", env=ENV).read_text()
-    assert "<b>Metrics per method</b> (2 rows)" in page and "7.25" in page
+    assert "<b>Metrics per method</b> (2 rows, 2 columns)" in page and "7.25" in page
     assert page.count("data:image/png;base64,") == 1, "the figure is embedded once"
     assert html.escape("All 8 plans solved <b>ok</b>.") in page, "notes are escaped"
-    assert 'src="../study/clips/a.mp4"' in page, "media are linked relative to the report"
-    assert "(first 25 of 100 rows)" in page
+    assert 'src="index_files/clips/a.mp4"' in page, "media are copied next to the report and linked relatively"
+    assert (tmp_path / "reports" / "index_files" / "clips" / "a.mp4").read_bytes() == (root / "clips" / "a.mp4").read_bytes()
+    assert 'href="index_files/tables/03-planning/metrics.csv"' in page, "CSVs travel with the report"
+    assert "(first 25 of 100 rows, 1 columns)" in page
     assert "SIMULATED DATA" in page and "abc123" in page and "numpy==2.0" in page
     assert "&quot;SMALL&quot;: true" in page and "03_planning" in page
     assert page.index("Planning") < page.index("Analysis") < page.index("id='environment'")
@@ -113,3 +116,73 @@ def test_missing_file_is_flagged_not_hidden(tmp_path):
     t.unlink()
     page = report.build_report(tmp_path / "s", tmp_path / "r.html", env=ENV).read_text()
     assert "class=\"missing\"" in page and "is missing" in page
+
+
+def test_key_results_come_first_with_sensible_digits_and_wide_tables_fold(tmp_path):
+    root = tmp_path / "study"
+    _study(root)
+    out = report.StudyOutput(root, "06-analysis", "Analysis")
+    summary = pd.DataFrame({"comparison": ["ANG vs OURS"], "n": [259], "V": [21000.5], "z": [7.808123],
+                            "p": [7.808e-08], "p_holm": [0.0123456], "r": [0.4851], "ci95_t_low": [0.3012]})
+    out.table(summary, "summary", "Summary of the tests", key=True)
+    out.table(pd.DataFrame({f"c{i}": [i * 1.5] for i in range(report.WIDE_COLUMNS + 2)}), "wide", "Every column")
+    out.table(pd.DataFrame({"shot_id": ["S1"], "reason": ["IPOPT: Infeasible_Problem_Detected after 3000 iterations "
+                                                           "(the gimbal pitch limit at stage 12)"]}), "failed", "Failed")
+    page = report.build_report(root, tmp_path / "r" / "index.html", env=ENV).read_text()
+    assert page.index("id='key'") < page.index("<nav>") < page.index("id='06-analysis'")
+    assert page.count("<b>Summary of the tests</b>") == 2  # in the key results and in its section
+    for shown in ("<td>7.8e-08</td>", "<td>0.012</td>", "<td>7.81</td>", "<td>0.485</td>", "<td>259</td>",
+                  "<td>21000.5</td>", "<td>0.301</td>"):
+        assert shown in page, shown
+    assert "7.808e-08" not in page.split("id='key'")[1].split("</section>")[0]
+    wide = page[page.index("<b>Every column</b>") - 200:page.index("<b>Every column</b>")]
+    assert "<details><summary>" in wide, "a wide table is folded behind its title and CSV link"
+    assert "the gimbal pitch limit at stage 12)</td>" in page, "long texts are shown in full"
+
+
+def test_copied_report_loads_every_image_and_video_in_chromium(tmp_path):
+    """The report's folder alone, copied elsewhere, shows every image and plays every video
+    (headless Chromium through Playwright)."""
+    import shutil
+    import subprocess
+
+    playwright = pytest.importorskip("playwright.sync_api", reason="playwright is not installed")
+    chromium = shutil.which("chromium") or "/usr/bin/chromium"
+    if not os.path.exists(chromium):
+        pytest.skip("no Chromium at /usr/bin/chromium")
+    import imageio_ffmpeg
+
+    root = tmp_path / "study"
+    out = _study(root)
+    clip = out.path("clips", "real.mp4")  # a real, playable H.264 clip
+    subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-loglevel", "error", "-f", "lavfi", "-i",
+                    "testsrc=size=160x90:rate=10", "-t", "1", "-pix_fmt", "yuv420p", "-c:v", "libx264", "-y", str(clip)],
+                   check=True)
+    out.media(clip, "clip-real", "Real clip")
+    (root / "clips" / "a.mp4").write_bytes(clip.read_bytes())
+    built = report.build_report(root, tmp_path / "reports" / "index.html", env=ENV)
+    moved = tmp_path / "elsewhere" / "reports"
+    shutil.copytree(built.parent, moved)
+    shutil.rmtree(root)  # nothing may come from the study folder any more
+    result = check_page_media(moved / "index.html", chromium, playwright)
+    assert result["images"] and all(result["images"]), result
+    assert len(result["videos"]) == 2 and all(v >= 1 for v in result["videos"]), result
+
+
+def check_page_media(page_path, chromium, playwright) -> dict:
+    """In headless Chromium: whether each <img> of the page decoded (natural width > 0) and the
+    readyState each <video> reaches (>= 1: metadata loaded; 0 or an error: it did not load)."""
+    with playwright.sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=chromium, args=[
+            "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
+            "--disable-sync", "--no-first-run"])
+        try:
+            page = browser.new_page(viewport={"width": 1400, "height": 900})
+            page.goto(page_path.resolve().as_uri(), wait_until="load")
+            page.wait_for_function(
+                "Array.from(document.querySelectorAll('video')).every(v => v.readyState >= 1 || v.error)", timeout=20000)
+            images = page.eval_on_selector_all("img", "els => els.map(e => e.complete && e.naturalWidth > 0)")
+            videos = page.eval_on_selector_all("video", "els => els.map(e => e.error ? -1 : e.readyState)")
+        finally:
+            browser.close()
+    return {"images": images, "videos": videos}

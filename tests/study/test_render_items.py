@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -103,3 +104,25 @@ def test_intent_needs_intended_positions(rendered, scene, tmp_path):
     plans = plans.assign(trajectory=[t.replace(shot=bare) for t in plans["trajectory"]])
     with pytest.raises(SurveyError, match="intended_screen"):
         render_items(selection, plans, scene, tmp_path / "m", fps=4, resolution=RES, progress=False)
+
+
+def test_a_shot_selected_for_two_baselines_renders_its_reference_clips_once(rendered, scene, tmp_path, monkeypatch):
+    _, plans, _, _ = rendered
+    plans = pd.concat([plans, plans[plans["method"] == "ang"].assign(
+        method="lookat", trajectory=lambda f: [t.replace(method="lookat") for t in f["trajectory"]])], ignore_index=True)
+    selection = pd.DataFrame([{"shot_id": "S1", "participant": "P1", "baseline": b, "discrepancy": 10.0, "rank": 1}
+                              for b in ("ang", "lookat")])
+    import studykit.render as render_mod
+
+    calls = []
+    real = render_mod.render_video
+    monkeypatch.setattr(render_mod, "render_video", lambda *a, **k: calls.append(k.get("overlays")) or real(*a, **k))
+    manifest = render_items(selection, plans, scene, tmp_path / "media", fps=2, resolution=(64, 36), progress=False,
+                            shadows=False)
+    clips = manifest[manifest["kind"] == "clip"]
+    assert len(clips) == 8  # 2 items x 2 questionnaires x 2 methods
+    assert len(calls) == 6, "ours once per questionnaire, each baseline once per questionnaire"
+    ours = clips[clips["method"] == "ours"]
+    for q, group in ours.groupby("questionnaire"):
+        a, b = (Path(p) for p in group["path"])
+        assert a != b and a.read_bytes() == b.read_bytes(), q
