@@ -183,18 +183,18 @@ def render_camera(
     w, h = camera.width, camera.height
     if k == 1:
         rays, _ = camera._scratch_rays(1)
-        tr = trace(scene, rays, look, shadows, camera.fov_y / h, haze)
+        tr = trace(scene, rays, look, shadows, camera.fov_y / h, haze, width=w)
         return tr.rgb.reshape(h, w, 3), tr.ids.reshape(h, w)
     if k > 1:
         rays, _ = camera._scratch_rays(k)
-        tr = trace(scene, rays, look, shadows, camera.fov_y / (h * k), haze, linear=True)
+        tr = trace(scene, rays, look, shadows, camera.fov_y / (h * k), haze, linear=True, width=w * k)
         lin = tr.linear.reshape(h, k, w, k, 3).mean(axis=(1, 3), dtype=np.float32).reshape(-1, 3)
         out = np.empty((h * w, 3), np.uint8)
         _kernels.encode(np.ascontiguousarray(lin), out)
         return out.reshape(h, w, 3), tr.ids.reshape(h, k, w, k)[:, k // 2, :, k // 2]
     rays, _ = camera._scratch_rays(1)
     pixel_angle = camera.fov_y / h
-    tr = trace(scene, rays, look, shadows, pixel_angle, haze, linear=True)
+    tr = trace(scene, rays, look, shadows, pixel_angle, haze, linear=True, width=w)
     pixels = np.empty(h * w, np.int64)
     m = _kernels.find_edges(h, w, tr.ids, tr.t, tr.normals, tr.lit, pixels)
     if m:

@@ -41,6 +41,8 @@ __all__ = [
     "srgb_to_linear",
     "linear_to_srgb",
     "shadow_rays",
+    "shadow_rays_between",
+    "finish_visibility",
     "apply_occlusion",
     "shade",
     "encode",
@@ -111,7 +113,7 @@ try:
     # material codes, the order of studykit.scene.MATERIALS
     _PLAIN, _FACADE, _ROOF, _WATER, _GRASS, _ASPHALT, _FOLIAGE, _METAL, _STONE = range(9)
 
-    @_ijit
+    @_jit
     def _sky(dx, dy, dz, p):
         """Linear sky colour of a unit view direction."""
         if dy < 0.0:
@@ -324,42 +326,121 @@ try:
     # --- shadows ---------------------------------------------------------------------------------
 
     @_jit
-    def shadow_rays(rays, t_hit, prim, normals, sun, out_rays, out_index, vis):
-        """Gather a shadow ray towards ``sun`` for every hit whose surface faces the sun.
+    def _faces_sun(i, rays, prim, normals, sun):
+        if prim[i] < 0:
+            return False
+        nx, ny, nz = normals[i, 0], normals[i, 1], normals[i, 2]
+        if nx * rays[i, 3] + ny * rays[i, 4] + nz * rays[i, 5] > 0.0:
+            nx, ny, nz = -nx, -ny, -nz
+        return nx * sun[0] + ny * sun[1] + nz * sun[2] > 0.0
 
-        Writes the rays into ``out_rays`` (N, 6) and their pixel indices into ``out_index``;
-        marks them 1 in ``vis`` (every other entry 0); returns how many there are.
+    @_jit
+    def _put_ray(k, i, rays, t_hit, sun, out_rays, out_index):
+        t = t_hit[i]
+        out_rays[k, 0] = rays[i, 0] + rays[i, 3] * t
+        out_rays[k, 1] = rays[i, 1] + rays[i, 4] * t
+        out_rays[k, 2] = rays[i, 2] + rays[i, 5] * t
+        out_rays[k, 3] = sun[0]
+        out_rays[k, 4] = sun[1]
+        out_rays[k, 5] = sun[2]
+        out_index[k] = i
+
+    @_jit
+    def shadow_rays(rays, t_hit, prim, normals, sun, width, out_rays, out_index, vis):
+        """Gather a shadow ray towards ``sun`` for the hits whose surface faces the sun.
+
+        With ``width`` > 0 the rays form an image of that width and only its checkerboard's
+        "black" pixels ((row + column) even) get a ray now; the others that face the sun are
+        marked 2 in ``vis`` for :func:`shadow_rays_between`. Writes the rays into
+        ``out_rays`` (N, 6) and their indices into ``out_index``, marks them 1 in ``vis`` (0
+        for hits turned away from the sun and misses); returns how many there are.
         """
         k = 0
-        sx, sy, sz = sun[0], sun[1], sun[2]
         for i in range(len(t_hit)):
             vis[i] = 0
-            if prim[i] < 0:
+            if not _faces_sun(i, rays, prim, normals, sun):
                 continue
-            nx, ny, nz = normals[i, 0], normals[i, 1], normals[i, 2]
-            dx, dy, dz = rays[i, 3], rays[i, 4], rays[i, 5]
-            if nx * dx + ny * dy + nz * dz > 0.0:
-                nx, ny, nz = -nx, -ny, -nz
-            if nx * sx + ny * sy + nz * sz <= 0.0:
+            if width > 0 and ((i // width) + (i % width)) % 2 == 1:
+                vis[i] = 2
                 continue
-            t = t_hit[i]
-            out_rays[k, 0] = rays[i, 0] + dx * t
-            out_rays[k, 1] = rays[i, 1] + dy * t
-            out_rays[k, 2] = rays[i, 2] + dz * t
-            out_rays[k, 3] = sx
-            out_rays[k, 4] = sy
-            out_rays[k, 5] = sz
-            out_index[k] = i
+            _put_ray(k, i, rays, t_hit, sun, out_rays, out_index)
             vis[i] = 1
             k += 1
         return k
 
     @_jit
-    def apply_occlusion(vis, index, blocked):
-        """Set ``vis`` to 0 at the ``index`` entries whose shadow ray is ``blocked``."""
+    def shadow_rays_between(rays, t_hit, prim, obj, normals, sun, width, out_rays, out_index, vis):
+        """Settle the pixels :func:`shadow_rays` left pending (``vis`` 2) from their four
+        checkerboard neighbours, after those were tested (``vis`` 1 lit, 3 blocked, see
+        :func:`apply_occlusion`): where every neighbour inside the image lies on the same
+        object, faces the same way (normals within 11°) at a depth within 5 % and was tested
+        with one answer, the pixel takes that answer; a ray is gathered for every other
+        one (returns how many). Shadow edges, object edges and creases so keep their own
+        rays; only the insides of lit or shadowed surfaces are filled in.
+        """
+        n = len(t_hit)
+        height = n // width
+        k = 0
+        for i in range(n):
+            if vis[i] != 2:
+                continue
+            row = i // width
+            col = i - row * width
+            answer = -1
+            agree = True
+            for step in range(4):
+                if step == 0:
+                    if col == 0:
+                        continue
+                    j = i - 1
+                elif step == 1:
+                    if col + 1 >= width:
+                        continue
+                    j = i + 1
+                elif step == 2:
+                    if row == 0:
+                        continue
+                    j = i - width
+                else:
+                    if row + 1 >= height:
+                        continue
+                    j = i + width
+                v = vis[j]
+                if v != 1 and v != 3:
+                    agree = False
+                    break
+                if answer >= 0 and v != answer:
+                    agree = False
+                    break
+                answer = v
+                if obj[prim[j]] != obj[prim[i]]:
+                    agree = False
+                    break
+                dot = normals[i, 0] * normals[j, 0] + normals[i, 1] * normals[j, 1] + normals[i, 2] * normals[j, 2]
+                if abs(dot) < 0.98 or abs(t_hit[i] - t_hit[j]) > np.float32(0.05) * t_hit[i]:
+                    agree = False
+                    break
+            if agree and answer >= 0:
+                vis[i] = 4 if answer == 1 else 5  # settled lit / shadowed, told apart from tested
+                continue
+            _put_ray(k, i, rays, t_hit, sun, out_rays, out_index)
+            vis[i] = 1
+            k += 1
+        return k
+
+    @_jit
+    def finish_visibility(vis):
+        """``vis`` to 1 where the sun is seen and 0 elsewhere (from the codes above)."""
+        for i in range(len(vis)):
+            v = vis[i]
+            vis[i] = 1 if (v == 1 or v == 4) else 0
+
+    @_jit
+    def apply_occlusion(vis, index, blocked, mark):
+        """Set ``vis`` to ``mark`` at the ``index`` entries whose shadow ray is ``blocked``."""
         for k in range(len(index)):
             if blocked[k]:
-                vis[index[k]] = 0
+                vis[index[k]] = mark
 
     # --- adaptive supersampling ------------------------------------------------------------------
 
@@ -390,7 +471,7 @@ try:
                 k += 1
         return k
 
-    @_pjit
+    @_jit
     def subsample_rays(pixels, w, h, offsets, origin, f, up, right, tx, ty, out):
         """Rays through sub-pixel ``offsets`` (S, 2) (pixel units, x right, y down from the
         centre) of the flat ``pixels``; ray ``k * S + s`` is sample ``s`` of pixel ``k``.
@@ -415,7 +496,7 @@ try:
                 out[j, 4] = d1 * inv
                 out[j, 5] = d2 * inv
 
-    @_pjit
+    @_jit
     def resolve_samples(lin, pixels, samples):
         """Replace each edge pixel's linear colour in ``lin`` (N, 3) by the mean of its centre
         sample and its S sub-samples ``samples`` (M * S, 3)."""

@@ -168,13 +168,16 @@ class Trace:
 
 
 def trace(scene: Scene, rays: np.ndarray, look: Look, shadows: bool = True, pixel_angle: float = 0.0,
-          haze: bool = True, linear: bool = False, scratch: str = "") -> Trace:
+          haze: bool = True, linear: bool = False, scratch: str = "", width: int = 0) -> Trace:
     """Cast and shade a ready (N, 6) float32 ray buffer ``[origin, unit direction]``.
 
     ``pixel_angle`` rad is the angle one pixel subtends (to fade patterns finer than a pixel
     and to pick texture mip levels); ``linear`` returns linear float colours instead of
     sRGB bytes (for supersampling); ``scratch`` names this call's reusable shadow buffers
-    (calls whose results must live side by side use different names).
+    (calls whose results must live side by side use different names). ``width`` > 0 says
+    the rays are an image of that width: shadow rays are then cast on a checkerboard and
+    the pixels between take their neighbours' answer inside uniformly lit or shadowed
+    surfaces (:func:`_kernels.shadow_rays_between`), about 40 % fewer shadow rays.
     """
     tab = _tables(scene)
     ans = scene.cast_raw(rays)
@@ -187,15 +190,7 @@ def trace(scene: Scene, rays: np.ndarray, look: Look, shadows: bool = True, pixe
     sun = look.sun_direction.astype(np.float32)
     lit = np.empty(n, np.uint8)
     if shadows:
-        buf, _ = _scratch("shadow_rays" + scratch, (n, 6))
-        index, _ = _scratch("shadow_index" + scratch, (n,), dtype=np.int64)
-        k = K.shadow_rays(rays, t, prim, normals, sun, buf, index, lit)
-        if k:
-            # tnear keeps a shadow ray from hitting its own surface; tfar ends it where it
-            # rises above the scene's top (fewer BVH nodes to visit)
-            tfar = tab.height_m / float(sun[1]) + 1.0 if sun[1] > 1e-3 else math.inf
-            blocked = scene.occluded_raw(buf[:k], tnear=look.shadow_bias_m, tfar=tfar)
-            K.apply_occlusion(lit, index[:k], blocked)
+        _shadows(scene, tab, rays, t, prim, normals, sun, look.shadow_bias_m, width, lit, scratch)
     else:
         lit.fill(1)
     p = _params(look, pixel_angle, haze, tab)
@@ -208,6 +203,25 @@ def trace(scene: Scene, rays: np.ndarray, look: Look, shadows: bool = True, pixe
             a.density, a.factors, a.texels, a.levels, a.n_levels, out_u8, out_lin)
     ids = np.take(tab.object, prim)
     return Trace(out_u8, out_lin, ids, t, normals, lit)
+
+
+def _shadows(scene: Scene, tab: _Tables, rays, t, prim, normals, sun, bias_m: float, width: int, lit,
+             scratch: str) -> None:
+    """Fill ``lit`` (N,) with 1 where the sun reaches the hit point, else 0."""
+    n = len(t)
+    buf, _ = _scratch("shadow_rays" + scratch, (n, 6))
+    index, _ = _scratch("shadow_index" + scratch, (n,), dtype=np.int64)
+    # tnear keeps a shadow ray from hitting its own surface; tfar ends it where it rises
+    # above the scene's top (fewer BVH nodes to visit)
+    tfar = tab.height_m / float(sun[1]) + 1.0 if sun[1] > 1e-3 else math.inf
+    k = K.shadow_rays(rays, t, prim, normals, sun, width, buf, index, lit)
+    if k:
+        K.apply_occlusion(lit, index[:k], scene.occluded_raw(buf[:k], tnear=bias_m, tfar=tfar), 3)
+    if width > 0:
+        k = K.shadow_rays_between(rays, t, prim, tab.object, normals, sun, width, buf, index, lit)
+        if k:
+            K.apply_occlusion(lit, index[:k], scene.occluded_raw(buf[:k], tnear=bias_m, tfar=tfar), 3)
+    K.finish_visibility(lit)
 
 
 def shade_ray_buffer(
