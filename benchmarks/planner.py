@@ -8,12 +8,19 @@ worst limit violation (solver-scaled at the stages, and dense between stages) â€
 for interactive re-planning (one keyframe moved 2 m, warm-started from the previous
 solution), and writes them to ``reports/bench/planner.csv``.
 
-    python -m benchmarks planner [--n-shots K] [--N 100] [--solver ipopt|fatrop]
+Then the same on the example study's shots (``data/example-study``, targets = the true
+cylinders of the objects each keyframe frames, LOOK-AT's rays from the shot's scene): success
+rate per method, median solve time and its ratio to ANG, and the warm re-plan against a cold
+solve of the same moved shot, to ``reports/bench/planner_study.csv``. Both tables carry the
+process CPU time of the run and the load average, because the machine is shared.
+
+    python -m benchmarks planner [--n-shots K] [--study-shots K] [--N 100] [--solver ipopt|fatrop]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -36,9 +43,8 @@ def run(n_shots: int | None = None, N: int = 100, solver: str = "ipopt", ours_in
     from tqdm import tqdm
 
     from studykit import metrics
-    from studykit.planner import PlannerOptions, plan
     from studykit.datasets.planner_shots import load, scene_of
-    from studykit.shot import METHODS
+    from studykit.planner import PlannerOptions, methods, plan
 
     shots = load()
     if n_shots is not None:
@@ -48,7 +54,7 @@ def run(n_shots: int | None = None, N: int = 100, solver: str = "ipopt", ours_in
     rows = []
     replans = []
     # ANG first: the other rows are compared with it
-    order = ["ang"] + [m for m in METHODS if m != "ang"]
+    order = ["ang"] + [m for m in methods() if m != "ang"]
     progress = tqdm(total=len(shots) * (len(order) + 1), desc="planner bench", leave=False)
     for shot in shots:
         ray = scene_of(shot).ray_cast
@@ -106,6 +112,8 @@ def run(n_shots: int | None = None, N: int = 100, solver: str = "ipopt", ours_in
                             "iterations": re.stats["iterations"],
                             "objective_gap": re.stats["objective"] / cold.stats["objective"] - 1.0,
                             "violation_dense": re.stats["dense_violation"],
+                            "cold_solve_s": cold.stats["solve_time_s"],
+                            "cold_solve_cpu_s": cold.stats["solve_cpu_s"],
                         }
                     )
                 except Exception as exc:
@@ -115,6 +123,128 @@ def run(n_shots: int | None = None, N: int = 100, solver: str = "ipopt", ours_in
     progress.close()
     per_shot = pd.DataFrame(rows)
     return per_shot, _summarise(per_shot, pd.DataFrame(replans), order)
+
+
+def _study_shots(n_shots: int | None):
+    """``[(shot with true targets, scene)]`` of the example study, by shot id."""
+    from studykit.datasets.example_study import with_true_targets
+    from studykit.pipeline import workflow
+
+    table = workflow.load_study(_repository() / "data" / "example-study", max_shots=n_shots)
+    scenes = workflow.load_scenes(sorted(set(table["scene"])))
+    return [(with_true_targets(row["shot"], scenes[row["scene"]]), scenes[row["scene"]]) for _, row in table.iterrows()]
+
+
+def _repository():
+    from pathlib import Path
+
+    return Path(__file__).resolve().parents[1]
+
+
+def run_study(n_shots: int | None = None, N: int = 100, solver: str = "ipopt", seed: int = 7):
+    """Every method on the example study's shots, and a warm re-plan of OURS after moving one
+    keyframe 2 m against a cold solve of the moved shot; returns (per-plan rows, re-plan rows,
+    summary) as pandas DataFrames."""
+    import warnings
+
+    import pandas as pd
+    from tqdm import tqdm
+
+    from studykit.errors import StudykitWarning
+    from studykit.planner import PlannerOptions, methods, plan
+
+    pairs = _study_shots(n_shots)
+    options = PlannerOptions(N=N, solver=solver)
+    rng = np.random.default_rng(seed)
+    rows, replans = [], []
+    order = ["ang"] + [m for m in methods() if m != "ang"]
+    progress = tqdm(total=len(pairs) * (len(order) + 2), desc="planner study bench", leave=False)
+    for shot, scene in pairs:
+        for method in order:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", StudykitWarning)
+                try:
+                    traj = plan(shot, method, options, ray_cast=scene.center_ray_cast)
+                except Exception as exc:  # a failure is a result here: count it and keep going
+                    rows.append({"shot_id": shot.shot_id, "method": method, "success": False, "error": str(exc)[:300]})
+                    progress.update()
+                    continue
+            rows.append({
+                "shot_id": shot.shot_id, "method": method, "success": True, "solve_s": traj.stats["solve_time_s"],
+                "solve_cpu_s": traj.stats["solve_cpu_s"], "iterations": traj.stats["iterations"],
+                "dense_remedy": traj.stats.get("dense_remedy") is not None, "end_time_s": traj.end_time,
+            })
+            progress.update()
+            if method == "ours":
+                replans.append(_replan(shot, traj, options, scene.center_ray_cast, rng))
+                progress.update(2)
+    progress.close()
+    per_plan, replans = pd.DataFrame(rows), pd.DataFrame(replans)
+    return per_plan, replans, _summarise_study(per_plan, replans, order)
+
+
+def _replan(shot, traj, options, ray, rng) -> dict:
+    """A warm re-plan of ``traj`` after moving one keyframe 2 m, and a cold solve of the moved
+    shot (the re-plan's objective gap and time ratio are measured against it)."""
+    import warnings
+
+    from studykit.errors import StudykitWarning
+    from studykit.planner import plan
+
+    moved = _moved(shot, rng)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", StudykitWarning)
+            t1 = time.perf_counter()
+            re = plan(moved, "ours", options, ray_cast=ray, warm_start=traj)
+            re_wall = time.perf_counter() - t1
+            cold = plan(moved, "ours", options, ray_cast=ray)
+    except Exception as exc:
+        return {"shot_id": shot.shot_id, "success": False, "error": str(exc)[:300]}
+    return {
+        "shot_id": shot.shot_id, "success": True, "solve_s": re.stats["solve_time_s"], "solve_cpu_s": re.stats["solve_cpu_s"],
+        "plan_wall_s": re_wall, "iterations": re.stats["iterations"], "cold_solve_s": cold.stats["solve_time_s"],
+        "cold_solve_cpu_s": cold.stats["solve_cpu_s"], "cold_iterations": cold.stats["iterations"],
+        "objective_gap": re.stats["objective"] / cold.stats["objective"] - 1.0, "violation_dense": re.stats["dense_violation"],
+    }
+
+
+def _summarise_study(per_plan, replans, order):
+    import pandas as pd
+
+    ok = per_plan[per_plan["success"]]
+    med = {m: float(ok[ok["method"] == m]["solve_s"].median()) for m in order}
+    cpu = {m: float(ok[ok["method"] == m]["solve_cpu_s"].median()) for m in order}
+    out = []
+    for m in order:
+        sub, good = per_plan[per_plan["method"] == m], ok[ok["method"] == m]
+        out.append({
+            "method": m, "shots": len(sub), "success_rate": float(sub["success"].mean()),
+            "solve_median_s": med[m], "solve_p90_s": float(good["solve_s"].quantile(0.9)), "cpu_median_s": cpu[m],
+            "iterations_median": float(good["iterations"].median()), "dense_remedies": int(good["dense_remedy"].sum()),
+            "time_ratio_to_ang": med[m] / med["ang"], "cpu_ratio_to_ang": cpu[m] / cpu["ang"],
+        })
+    if len(replans):
+        good = replans[replans["success"]]
+        out.append({
+            "method": "ours (re-plan, 2 m, warm)", "shots": len(replans), "success_rate": float(replans["success"].mean()),
+            "solve_median_s": float(good["solve_s"].median()), "solve_p90_s": float(good["solve_s"].quantile(0.9)),
+            "cpu_median_s": float(good["solve_cpu_s"].median()), "iterations_median": float(good["iterations"].median()),
+            "replan_to_cold_median": float((good["solve_s"] / good["cold_solve_s"]).median()),
+            "replan_to_cold_cpu_median": float((good["solve_cpu_s"] / good["cold_solve_cpu_s"]).median()),
+            "objective_gap_max": float(good["objective_gap"].abs().max()),
+        })
+    return pd.DataFrame(out)
+
+
+def _machine_columns(table, cpu_start: float):
+    """CPU time of this process so far and the 1/5/15-minute load average (shared machine)."""
+    table = table.copy()
+    load = os.getloadavg()
+    table["run_cpu_s"] = time.process_time() - cpu_start
+    table["load_1m"], table["load_5m"], table["load_15m"] = load
+    table["cpus"] = os.cpu_count()
+    return table
 
 
 def _summarise(per_shot, replans, order):
@@ -174,6 +304,8 @@ def _summarise(per_shot, replans, order):
             "violation_dense_max": float(good["violation_dense"].max()) if len(good) else float("nan"),
             "plan_wall_median_s": float(good["plan_wall_s"].median()) if len(good) else float("nan"),
             "objective_gap_max": float(good["objective_gap"].abs().max()) if len(good) else float("nan"),
+            "replan_to_cold_median": float((good["solve_s"] / good["cold_solve_s"]).median()) if len(good) else float("nan"),
+            "replan_to_cold_cpu_median": float((good["solve_cpu_s"] / good["cold_solve_cpu_s"]).median()) if len(good) else float("nan"),
         }
         table = pd.concat([table, pd.DataFrame([row])], ignore_index=True)
     return table
@@ -185,20 +317,38 @@ def main(argv: list[str] | None = None) -> int:
     from . import write_csv
 
     parser = argparse.ArgumentParser(prog="python -m benchmarks planner", description=__doc__)
-    parser.add_argument("--n-shots", type=int, default=None, help="only the first K shots")
+    parser.add_argument("--n-shots", type=int, default=None, help="only the first K benchmark shots")
+    parser.add_argument("--study-shots", type=int, default=60, help="example-study shots (default all 60; 0: skip)")
     parser.add_argument("--N", type=int, default=100, help="horizon (default 100)")
     parser.add_argument("--solver", default="ipopt", choices=["ipopt", "fatrop"])
     parser.add_argument("--ours-init", default="guess", choices=["guess", "ang"])
     args, _ = parser.parse_known_args(argv)
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     per_shot, table = run(args.n_shots, args.N, args.solver, args.ours_init)
-    with pd.option_context("display.width", 250, "display.max_columns", 40, "display.float_format", "{:.3g}".format):
+    table = _machine_columns(table, cpu_start)
+    def show():
+        return pd.option_context("display.width", 250, "display.max_columns", 40, "display.float_format", "{:.3g}".format)
+
+    with show():
         print(table.to_string(index=False))
     failed = per_shot[~per_shot["success"]]
     for _, r in failed.iterrows():
         print(f"FAILED {r['shot_id']} {r['method']}: {r.get('error', '')}")
     path = write_csv(table, "planner")
     print(f"wrote {path} ({len(per_shot)} plans in {time.perf_counter() - start:.0f} s)")
+    if args.study_shots:
+        start, cpu_start = time.perf_counter(), time.process_time()
+        per_plan, replans, study = run_study(args.study_shots, args.N, args.solver)
+        study = _machine_columns(study, cpu_start)
+        with show():
+            print(study.to_string(index=False))
+        for frame in (per_plan, replans):
+            if "error" in frame:
+                for _, r in frame[~frame["success"]].iterrows():
+                    print(f"FAILED {r['shot_id']} {r.get('method', 'ours re-plan')}: {r.get('error', '')}")
+        path = write_csv(study, "planner_study")
+        write_csv(per_plan, "planner_study_plans")
+        print(f"wrote {path} ({len(per_plan)} plans in {time.perf_counter() - start:.0f} s)")
     return 0
 
 

@@ -17,7 +17,7 @@ import numpy as np
 from ..errors import PlannerArgumentError, PlanningError, StudykitWarning
 from ..framing import reference
 from ..shot import Shot, Trajectory
-from . import checks, registry
+from . import checks, registry, scene_terms
 from .guess import cold_guess, guess_from_trajectory
 from .instance import ProblemInstance
 from .layout import U, X
@@ -79,20 +79,27 @@ def plan(
             raise PlannerArgumentError(f"plan: scene must be a studykit.scene.Scene or None, got {type(scene).__name__}")
         ray_cast = caster
     extensions, via = (), None
+    if scene is not None:
+        shot, extensions, via = scene_terms.prepare(shot, chosen, options, scene)
 
     unframeable, scales = _unframeable_scales(shot, options) if chosen.fits_targets else ([], None)
     inst = ProblemInstance(shot, chosen, options, ray_cast=ray_cast, target_scales=scales, extensions=extensions, via=via)
     if chosen.name == "ours" and options.ours_init == "ang" and warm_start is None:
         t0 = time.perf_counter()
-        ang = plan(shot, "ang", options, ray_cast=ray_cast)
+        ang = plan(shot, "ang", options, ray_cast=ray_cast, scene=scene)
         ang_time = time.perf_counter() - t0
         traj = _plan_checked(inst, ang, unframeable)
+        if scene is not None:
+            traj = scene_terms.ensure_clear(inst, traj, scene, lambda i, w: _plan_checked(i, w, unframeable))
         stats = dict(traj.stats)
         stats["init_solve_time_s"] = ang_time
         stats["solve_time_s"] = stats["solve_time_s"] + ang_time
         stats["solve_cpu_s"] = stats["solve_cpu_s"] + ang.stats["solve_cpu_s"]
         return traj.replace(stats=stats)
-    return _plan_checked(inst, warm_start, unframeable)
+    traj = _plan_checked(inst, warm_start, unframeable)
+    if scene is not None:
+        traj = scene_terms.ensure_clear(inst, traj, scene, lambda i, w: _plan_checked(i, w, unframeable))
+    return traj
 
 
 def unframeable_keyframes(shot: Shot, options: PlannerOptions | None = None) -> list[checks.KeyframeFit]:
@@ -145,32 +152,32 @@ def _unframeable_scales(shot: Shot, options: PlannerOptions) -> tuple[list[int],
 
 def _plan_checked(inst: ProblemInstance, warm_start, unframeable) -> Trajectory:
     """Solve, then check the motion between the stages against the row table: if a row is
-    exceeded there, re-solve once with the limits also at the stage midpoints and tightened by
-    the measured excess, else raise. Records the dense numbers and the target's visibility in
+    exceeded there, re-solve once with the limits also between the stages (the ``hull`` rows
+    at each stage's control points, the ``midpoint`` rows at its midpoint), else raise. Records the dense numbers and the target's visibility in
     ``stats``."""
     shot, options = inst.shot, inst.options
     traj = _plan_once(inst, warm_start)
     dense = inst.dense_check(traj)
     remedy = None
     if dense["worst_violation"] > options.dense_tolerance:
+        # the limits hold at the stages but the motion bulges past them in between (long
+        # stages): re-solve from this solution with every convex limit also imposed at the
+        # Bézier control points of each stage's motion, which keeps it everywhere in between
         first = dense
-        k = (1.0 - options.limit_margin) / (1.0 + first["worst_violation"]) * (1.0 - options.dense_tolerance / 2)
-        margin = 1.0 - k
-        if margin < 0.5:
-            try:
-                retry = _plan_once(inst.with_options(options.replace(limit_margin=margin, midpoint_limits=True)), traj)
-            except PlanningError as exc:
-                remedy = f"re-solving with midpoint limits and limit_margin {margin:.3f} failed ({exc})"
-            else:
-                dense = inst.dense_check(retry)
-                both = dict(retry.stats)
-                for key in ("solve_time_s", "solve_cpu_s", "iterations", "setup_time_s"):
-                    both[key] = traj.stats[key] + retry.stats[key]
-                traj = retry.replace(stats=both)
-                remedy = (
-                    f"re-solved with midpoint limits and limit_margin {options.limit_margin:g} -> {margin:.3f} after the "
-                    f"{first['worst_quantity']} limit was exceeded by {first['worst_violation']:.1%} between stages"
-                )
+        try:
+            retry = _plan_once(inst.with_options(options.replace(midpoint_limits=True)), traj)
+        except PlanningError as exc:
+            remedy = f"re-solving with the limits between stages failed ({exc})"
+        else:
+            dense = inst.dense_check(retry)
+            both = dict(retry.stats)
+            for key in ("solve_time_s", "solve_cpu_s", "iterations", "setup_time_s"):
+                both[key] = traj.stats[key] + retry.stats[key]
+            traj = retry.replace(stats=both)
+            remedy = (
+                f"re-solved with the limits also between stages (Bézier control points) after the "
+                f"{first['worst_quantity']} limit was exceeded by {first['worst_violation']:.1%} between stages"
+            )
     dense = inst.require_within_limits(traj, remedy, dense)
     stats = dict(traj.stats)
     stats.update(

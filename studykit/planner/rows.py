@@ -5,8 +5,11 @@ Every limit the planner keeps is one :class:`PathRow`. From the table come
 * the NLP's bounds: a row whose expression *names* a part of the stage state or input
   (``"velocity_x"``, ``"snap_linear"``, ``"theta"``; see :mod:`.layout`) becomes simple bounds
   on those variables, any other row a constraint ``lower ≤ g(stage) ≤ upper`` of every stage
-  (and of the last one when ``terminal``), again at the stage midpoint when ``midpoint`` and
-  ``PlannerOptions.midpoint_limits`` ask for it;
+  (and of the last one when ``terminal``). With ``PlannerOptions.midpoint_limits`` (the
+  re-solve after a violation between the stages) a ``hull`` row is also imposed at the three
+  inner Bézier control points of each stage's motion (:meth:`~.stage.Stage.hull`: for a row
+  convex in the state this makes it hold *everywhere* between the stages), a ``midpoint`` row
+  at the stage's midpoint;
 * the check *between* the stages after the solve (:meth:`RowTable.dense_violations`): every
   ``dense`` row evaluated on the exact motion between the stages against its bounds *without*
   the safety margin;
@@ -22,18 +25,18 @@ as ``g``. Another module adds rows by passing them to the problem instance (e.g.
 
 The base table (all of :class:`~studykit.model.VehicleLimits`, Eq. 13 and Eq. 15)::
 
-    speed            ‖ṙ‖               ≤ k v_max                    squared, midpoint
-    acceleration     ‖a + g‖           ≤ k a_max                    squared, midpoint
+    speed            ‖ṙ‖               ≤ k v_max                    squared, hull
+    acceleration     ‖a + g‖           ≤ k a_max                    squared, hull
     camera_yaw_step  Δ(ψ_q + ψ_g)      ∈ ±Δ_max   per stage (Eq. 13)
     pitch_step       Δφ_g              ∈ ±Δ_max   per stage
-    altitude         y                 ≥ y_min + 10 m·margin
-    gimbal_yaw       ψ_g               ∈ ±k ψ_g,max
-    gimbal_pitch     φ_g               ∈ [φ_min, φ_max] shrunk by margin·span/2
+    altitude         y                 ≥ y_min + 10 m·margin        hull
+    gimbal_yaw       ψ_g               ∈ ±k ψ_g,max                  hull
+    gimbal_pitch     φ_g               ∈ [φ_min, φ_max] shrunk by margin·span/2   hull
     horizontal_velocity ẋ, ż           ∈ ±k v_max
-    vertical_speed   ẏ                 ∈ ±k v_vert                  midpoint
-    yaw_rate, gimbal_yaw_rate, gimbal_pitch_rate  ∈ ±k rate_max     midpoint
+    vertical_speed   ẏ                 ∈ ±k v_vert                  hull
+    yaw_rate, gimbal_yaw_rate, gimbal_pitch_rate  ∈ ±k rate_max     hull
     thrust           a                 ∈ (0, g, 0) ± k a_max per axis
-    angular_acceleration, jerk, angular_jerk       ∈ ±k …, ±j_max, ±j_ang,max
+    angular_acceleration, jerk, angular_jerk       ∈ ±k …, ±j_max, ±j_ang,max   (hull, -, -)
     snap, angular_snap (inputs)        ∈ ±snap_max, ±snap_ang,max
     progress_acceleration v            ∈ ±v_θ,max                  (Eq. 15)
     progress θ ∈ [0, L],  progress_rate θ̇ ∈ [0, θ̇_max],  end_time T ∈ [T_min, T_max]
@@ -96,6 +99,7 @@ class PathRow:
     squared: bool = False
     terminal: bool = True
     midpoint: bool = False
+    hull: bool = False
     dense: bool = True
     quantity: str | None = None
     unit: str = ""
@@ -189,26 +193,27 @@ def base_rows() -> tuple[PathRow, ...]:
     step = lambda ctx: ctx.options.max_angle_change  # noqa: E731
     return (
         PathRow("speed", lambda st: ca.sumsqr(st.state("velocity")), upper=lambda c: c.k * c.limits.max_speed,
-                squared=True, midpoint=True, unit="m/s"),
+                squared=True, hull=True, unit="m/s"),
         PathRow("acceleration", lambda st: ca.sumsqr(st.acceleration), upper=lambda c: c.k * c.limits.max_acceleration,
-                squared=True, midpoint=True, unit="m/s²"),
+                squared=True, hull=True, unit="m/s²"),
         PathRow("camera_yaw_step", lambda st: st.next_state[model.STATE.quad_yaw] + st.next_state[model.STATE.gimbal_yaw] - st.camera_yaw,
                 lower=lambda c: -step(c), upper=step, terminal=False, dense=False, unit="rad"),
         PathRow("pitch_step", lambda st: st.next_state[model.STATE.gimbal_pitch] - st.camera_pitch,
                 lower=lambda c: -step(c), upper=step, terminal=False, dense=False, unit="rad"),
-        PathRow("altitude", "altitude", lower=lambda c: c.limits.min_altitude + 10.0 * c.margin, unit="m",
+        PathRow("altitude", "altitude", lower=lambda c: c.limits.min_altitude + 10.0 * c.margin, unit="m", hull=True,
                 scale=lambda c: max(1.0, c.limits.min_altitude)),
-        PathRow("gimbal_yaw", "gimbal_yaw", *_symmetric(L("gimbal_yaw_max")), unit="rad",
+        PathRow("gimbal_yaw", "gimbal_yaw", *_symmetric(L("gimbal_yaw_max")), unit="rad", hull=True,
                 scale=lambda c: max(c.limits.gimbal_yaw_max, 1e-9)),
-        PathRow("gimbal_pitch", "gimbal_pitch", _pitch_lower, _pitch_upper, unit="rad",
+        PathRow("gimbal_pitch", "gimbal_pitch", _pitch_lower, _pitch_upper, unit="rad", hull=True,
                 scale=lambda c: c.limits.gimbal_pitch_max - c.limits.gimbal_pitch_min),
         PathRow("horizontal_velocity", ("velocity_x", "velocity_z"), *_symmetric(L("max_speed")), dense=False, unit="m/s"),
-        PathRow("vertical_speed", "vertical_speed", *_symmetric(L("max_vertical_speed")), midpoint=True, unit="m/s"),
-        PathRow("yaw_rate", "quad_yaw_rate", *_symmetric(L("max_yaw_rate")), midpoint=True, unit="rad/s"),
-        PathRow("gimbal_yaw_rate", "gimbal_yaw_rate", *_symmetric(L("max_gimbal_yaw_rate")), midpoint=True, unit="rad/s"),
-        PathRow("gimbal_pitch_rate", "gimbal_pitch_rate", *_symmetric(L("max_gimbal_pitch_rate")), midpoint=True, unit="rad/s"),
+        PathRow("vertical_speed", "vertical_speed", *_symmetric(L("max_vertical_speed")), hull=True, unit="m/s"),
+        PathRow("yaw_rate", "quad_yaw_rate", *_symmetric(L("max_yaw_rate")), hull=True, unit="rad/s"),
+        PathRow("gimbal_yaw_rate", "gimbal_yaw_rate", *_symmetric(L("max_gimbal_yaw_rate")), hull=True, unit="rad/s"),
+        PathRow("gimbal_pitch_rate", "gimbal_pitch_rate", *_symmetric(L("max_gimbal_pitch_rate")), hull=True, unit="rad/s"),
         PathRow("thrust", "thrust", _thrust(-1.0), _thrust(1.0), dense=False, unit="m/s²"),
-        PathRow("angular_acceleration", "angular_acceleration", *_symmetric(L("max_angular_acceleration")), unit="rad/s²"),
+        PathRow("angular_acceleration", "angular_acceleration", *_symmetric(L("max_angular_acceleration")), hull=True,
+                unit="rad/s²"),
         PathRow("jerk", "jerk_linear", *_symmetric(L("max_jerk"), margin=False), unit="m/s³"),
         PathRow("angular_jerk", "jerk_angular", *_symmetric(L("max_angular_jerk"), margin=False), unit="rad/s³"),
         PathRow("snap", "snap_linear", *_symmetric(L("max_snap"), margin=False), unit="m/s⁴"),
@@ -233,7 +238,8 @@ class RowTable:
         self.rows = tuple(rows)
         self.box = tuple(r for r in self.rows if r.is_box)
         self.path = tuple(r for r in self.rows if not r.is_box)
-        self.midpoint = tuple(r for r in self.rows if r.midpoint)
+        self.hull = tuple(r for r in self.rows if r.hull)
+        self.midpoint = tuple(r for r in self.rows if r.midpoint and not r.hull)
         self.terminal = tuple(r for r in self.path if r.terminal)
         self.dense = tuple(r for r in self.rows if r.dense)
 
@@ -258,20 +264,26 @@ class RowTable:
             return ca.vertcat(*(src[i] for i in row.indices()))
         return ca.vec(row.expression(stage))
 
-    def stage_rows(self, stage, midpoints: bool) -> tuple[list, list[tuple[PathRow, int]]]:
+    def stage_rows(self, stage, between: bool) -> tuple[list, list[tuple[PathRow, int]]]:
         """Constraint expressions of one stage and, per entry, its ``(row, size)``: the path
-        rows, then (``midpoints``) every midpoint row at ``τ = Δt/2``."""
+        rows, then (``between``) every hull row at the stage's three inner control points and
+        every other midpoint row at ``τ = Δt/2``."""
         exprs, layout = [], []
-        for row in self.path:
-            e = self._expr(row, stage)
+
+        def add(row, st):
+            e = self._expr(row, st)
             exprs.append(e)
             layout.append((row, e.shape[0]))
-        if midpoints:
-            mid = stage.at(0.5)
+
+        for row in self.path:
+            add(row, stage)
+        if between:
+            for control in stage.hull() if self.hull else ():
+                for row in self.hull:
+                    add(row, control)
+            mid = stage.at(0.5) if self.midpoint else None
             for row in self.midpoint:
-                e = self._expr(row, mid)
-                exprs.append(e)
-                layout.append((row, e.shape[0]))
+                add(row, mid)
         return exprs, layout
 
     def terminal_rows(self, stage) -> tuple[list, list[tuple[PathRow, int]]]:

@@ -23,6 +23,21 @@ from .layout import U, X
 __all__ = ["Stage"]
 
 
+def _bernstein_inverse():
+    """``M⁻¹`` of the degree-4 Bernstein basis sampled at τ/Δt = 0, ¼, ½, ¾, 1: control
+    points = ``M⁻¹ @ values`` at those times."""
+    import math
+
+    import numpy as np
+
+    t = np.linspace(0.0, 1.0, 5)
+    M = np.array([[math.comb(4, i) * tj**i * (1 - tj) ** (4 - i) for i in range(5)] for tj in t])
+    return np.linalg.inv(M)
+
+
+_BERNSTEIN_INVERSE = _bernstein_inverse()
+
+
 class Stage:
     """Symbols of one stage. ``x`` (NX,), ``u`` (NU,) or None (the terminal stage), ``N`` the
     horizon, ``ref``/``dref`` dicts channel -> scalar expression (value and θ-derivative),
@@ -98,6 +113,21 @@ class Stage:
         A, B, c = model.discrete_matrices(self.dt * fraction)
         s = ca.mtimes(A, self.s) + ca.mtimes(B, self.snap) + c
         return Stage(self.x, self.u, self.N, self._ref, self._dref, self._weights, self._params, self.normals, s=s)
+
+    def hull(self) -> list["Stage"]:
+        """The stage at the three inner Bézier control points of its motion: within a stage
+        every state entry is a polynomial of degree ≤ 4 in τ (the input is held), so it lies
+        in the convex hull of its five degree-4 Bernstein control points — the stage's two
+        ends and these three. A limit that is convex in the state (a bound, a norm) and holds
+        at all five holds everywhere between the stages."""
+        import casadi as ca
+
+        values = [self.s] + [self.at(j / 4).s for j in (1, 2, 3)] + [self.next_state]
+        out = []
+        for row in _BERNSTEIN_INVERSE[1:4]:
+            s = sum(float(row[j]) * values[j] for j in range(5) if abs(row[j]) > 1e-15)
+            out.append(Stage(self.x, self.u, self.N, self._ref, self._dref, self._weights, self._params, self.normals, s=ca.SX(s)))
+        return out
 
     # -- the shot's parameters -------------------------------------------------------------
     def ref(self, *channels: str):

@@ -142,12 +142,12 @@ def test_paper_stage_sum_shows_the_degeneracy_the_default_removes(tower_shot, op
 
 def test_between_stage_violation_is_remedied(tower_shot, options):
     # coarse stages and no limit margin: the first solve overshoots between stages (by ~40 %
-    # at N = 8); the planner re-solves with limits tightened by the measured excess
+    # at N = 8); the planner re-solves with the limits also at the control points of every stage
     coarse = options.replace(N=8, limit_margin=0.0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", StudykitWarning)
         traj = plan(tower_shot, "ours", coarse)
-    assert traj.stats["dense_remedy"] is not None and "re-solved with midpoint limits and limit_margin 0 ->" in traj.stats["dense_remedy"]
+    assert traj.stats["dense_remedy"] is not None and "re-solved with the limits also between stages" in traj.stats["dense_remedy"]
     assert metrics.feasibility(traj)["worst_violation"] <= coarse.dense_tolerance
     assert traj.stats["dense_violation"] <= coarse.dense_tolerance
 
