@@ -98,6 +98,7 @@ class _Replay:
         self._sent_p: list[np.ndarray] = []
         self._offboard = False
         self._tv = 0.0
+        self._last_check = time.monotonic()
 
     def _set_plan(self, traj: Trajectory) -> None:
         self.traj = traj
@@ -180,10 +181,10 @@ class _Replay:
         self._fit_to_vehicle()
         if opts.guard and self._talks_params:
             # The timeouts count in the vehicle's seconds; they also cover a minimum of this
-            # process's own (0.3 s of setpoints, 1 s of heartbeats), so that a simulator running
+            # process's own (0.6 s of setpoints, 1 s of heartbeats), so that a simulator running
             # faster than real time does not fail safe on our scheduling jitter.
             rate = max(link.clock.rate, 1.0)
-            self.guard = configure_guard(link, max(opts.guard_timeout_s, 0.3 * rate),
+            self.guard = configure_guard(link, max(opts.guard_timeout_s, 0.6 * rate),
                                          max(opts.gcs_failsafe_timeout_s, 1.0 * rate))  # fmt: skip
             self.report.guard = self.guard
             self.event("guard: " + "; ".join(self.guard.lines()))
@@ -218,8 +219,13 @@ class _Replay:
     # ------------------------------------------------------------------ air
     def _check(self) -> None:
         link, opts = self.link, self.opts
+        now = time.monotonic()
+        gap, self._last_check = now - self._last_check, now
         age = link.heartbeat_age()
         if age > opts.link_timeout_s:
+            if gap > 0.5 * opts.link_timeout_s and self._offboard:
+                # We were the ones frozen (no check for that long): the heartbeats wait unread.
+                self._stalled(gap * link.clock.rate)
             raise _Abort(f"link lost: no heartbeat for {age:.1f} s (limit {opts.link_timeout_s:.1f} s)", silent=True)
         ap = link.autopilot
         if self._offboard and not link.is_mode(ap.offboard_mode):
@@ -387,9 +393,9 @@ class _Replay:
                 link.clock.sleep_until(deadline)
                 late = link.clock.now() - deadline
                 # A stall counts in the vehicle's seconds (what it flew unattended) and in at
-                # least 0.3 s of ours, so that a simulator running faster than real time does not
-                # take a scheduler hiccup for a frozen companion.
-                if late > self.opts.stall_limit_s and late / max(link.clock.rate, 1e-9) > 0.3:
+                # least 1 s of ours, so that a simulator running faster than real time does not
+                # take a scheduler hiccup of a loaded machine for a frozen companion.
+                if late > self.opts.stall_limit_s and late / max(link.clock.rate, 1e-9) > 1.0:
                     self._stalled(late)
                 behind = int(late * rate)
                 if behind >= 1:
@@ -418,7 +424,9 @@ class _Replay:
             link.wait(lambda: link.heartbeat_age() < self.opts.link_timeout_s, 2.0, "a heartbeat after the stall")
         except FlightError:
             raise _Abort(f"the companion stalled for {late_s:.1f} s (vehicle time) and the vehicle is silent", silent=True) from None
-        time.sleep(0.05)  # the heartbeat's mode is the newest state once the reader caught up
+        # The first heartbeats read are the ones queued while we were frozen: the newest mode
+        # is known once a fresh one (1 Hz of the vehicle's clock) came in after them.
+        time.sleep(1.5 / max(link.clock.rate, 1e-9) + 0.05)
         took_over = self._offboard and not link.is_mode(ap.offboard_mode)
         raise _Abort(
             f"the companion stalled for {late_s:.1f} s (vehicle time) behind the plan's schedule"
