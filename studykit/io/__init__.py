@@ -12,11 +12,22 @@ from __future__ import annotations
 from ._common import ImportOptions, target_candidates
 from ._export import ExportReport, export, select_waypoints
 from ._registry import FormatInfo, formats, load_shot, load_shots
-from .session import EXPERTISE, Session, load_session, load_sessions, save_session, session_schema
+from .session import (
+    EXPERTISE,
+    SESSION_DECIMALS,
+    SESSION_TOLERANCE,
+    Session,
+    load_session,
+    load_sessions,
+    save_session,
+    session_schema,
+)
 from .trajectory import load_trajectory, save_trajectory, trajectory_sidecar
 
 __all__ = [
     "EXPERTISE",
+    "SESSION_DECIMALS",
+    "SESSION_TOLERANCE",
     "ExportReport",
     "FormatInfo",
     "ImportOptions",

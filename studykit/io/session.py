@@ -5,6 +5,11 @@ A session file is JSON validated against the published schema ``session.schema.j
 keyframes with position, yaw, pitch, optional field of view, target cylinder, target box,
 intended screen position and free-text description. :func:`load_sessions` reads a study
 folder into one pandas table with a row per shot.
+
+Numbers are rounded where they enter the file, to the digits that carry meaning
+(:data:`SESSION_DECIMALS`: metres to 1 µm, degrees to 1e-7°, screen coordinates to 1e-6):
+the last bits of a float differ between machines, and a file promises its values to those
+digits (:data:`SESSION_TOLERANCE`), not bit for bit.
 """
 
 from __future__ import annotations
@@ -32,6 +37,9 @@ __all__ = [
     "load_session",
     "save_session",
     "load_sessions",
+    "SESSION_DECIMALS",
+    "SESSION_TOLERANCE",
+    "session_unit",
 ]
 
 #: The paper's expert/novice split: professional and hobby videographers, and novices.
@@ -184,8 +192,71 @@ def session_to_dict(session: Session) -> dict[str, Any]:
         d["tool"] = session.tool
     if session.metadata:
         d["metadata"] = dict(session.metadata)
-    d["shots"] = [_shot_entry(s) for s in session.shots]
+    d["shots"] = [_round_entry(_shot_entry(s)) for s in session.shots]
     return d
+
+
+#: Decimal digits kept in session files, per unit: the digits that carry meaning. Metres to
+#: 1 µm, angles in degrees to 1e-7° (1.7e-9 rad), screen coordinates (−1…1 across half the
+#: image) to 1e-6 (a thousandth of a pixel at 4K), latitude/longitude to 1e-9° (0.1 mm).
+#: Beyond these, digits differ between CPUs and BLAS builds (the last bits of a float): the
+#: reproducibility promise of a session file is its values to these digits, i.e. two writes
+#: of the same computation agree to one unit of the last digit kept (:data:`SESSION_TOLERANCE`).
+SESSION_DECIMALS = {"m": 6, "deg": 7, "screen": 6, "geo_deg": 9}
+#: What "the same values" means between two session files: one unit of the last digit kept
+#: (two nearly equal numbers can round to neighbouring digits), plus float slack.
+SESSION_TOLERANCE = {unit: 1.5 * 10.0 ** -digits for unit, digits in SESSION_DECIMALS.items()}
+
+_SCREEN_KEYS = ("target_box", "intended_screen")
+_GEO_KEYS = ("lat_deg", "lon_deg")
+
+
+def session_unit(key: str) -> str | None:
+    """The unit class (a key of :data:`SESSION_DECIMALS`) of a session field name, or None
+    for fields that are not rounded (counts, limits, metadata)."""
+    if key in _SCREEN_KEYS:
+        return "screen"
+    if key in _GEO_KEYS:
+        return "geo_deg"
+    if key.endswith("_deg"):
+        return "deg"
+    if key.endswith("_m"):
+        return "m"
+    return None
+
+
+def _rounded(value, digits: int):
+    if isinstance(value, float):
+        out = round(value, digits)
+        return 0.0 if out == 0 else out  # no "-0.0" in files
+    if isinstance(value, list):
+        return [_rounded(v, digits) for v in value]
+    return value
+
+
+def _round_fields(d: dict[str, Any]) -> dict[str, Any]:
+    """``d`` with every float of a known unit rounded to :data:`SESSION_DECIMALS`."""
+    out = {}
+    for key, value in d.items():
+        unit = session_unit(key)
+        if unit is not None:
+            out[key] = _rounded(value, SESSION_DECIMALS[unit])
+        elif isinstance(value, dict) and key in ("target", "origin"):
+            out[key] = _round_fields(value)
+        else:
+            out[key] = value
+    return out
+
+
+def _round_entry(entry: dict[str, Any]) -> dict[str, Any]:
+    """A shot entry rounded at the file boundary: keyframes, targets, field of view, origin
+    (limits and free metadata stay as given)."""
+    out = _round_fields({k: v for k, v in entry.items() if k not in ("keyframes", "limits", "metadata")})
+    for key in ("limits", "metadata"):
+        if key in entry:
+            out[key] = entry[key]
+    out["keyframes"] = [_round_fields(kf) for kf in entry["keyframes"]]
+    return {k: out[k] for k in entry}  # the entry's key order
 
 
 def load_session(path) -> Session:

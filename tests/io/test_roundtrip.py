@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from studykit.errors import StudykitWarning
 from studykit.geometry import angle_between, forward
-from studykit.io import Session, export, load_session, load_shot, load_trajectory, save_session, save_trajectory
+from studykit.io import SESSION_TOLERANCE, Session, export, load_session, load_shot, load_trajectory, save_session, save_trajectory
 from studykit.shot import GeoOrigin, Keyframe, Shot, Target
 
 FAST = settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -86,16 +86,32 @@ def test_session_round_trip(tmp_path, data):
                       created="2021-05-01T10:00:00Z")
     path = save_session(session, tmp_path / "P07.json")
     back = load_session(path)
-    # Angles are stored in degrees: equal to within rounding of the radian<->degree conversion.
+    # Numbers are rounded at the file boundary (SESSION_DECIMALS): equal to the stated tolerance
+    m, deg, scr = SESSION_TOLERANCE["m"], SESSION_TOLERANCE["deg"], SESSION_TOLERANCE["screen"]
     assert (back.participant, back.expertise, back.scene, back.created) == (session.participant, session.expertise, session.scene, session.created)
     assert len(back.shots) == len(session.shots)
     for a, b in zip(back.shots, session.shots):
-        assert (a.shot_id, a.origin, a.metadata, a.resolution) == (b.shot_id, b.origin, b.metadata, b.resolution)
-        assert a.fov_y == pytest.approx(b.fov_y, rel=1e-15)
+        assert (a.shot_id, a.metadata, a.resolution) == (b.shot_id, b.metadata, b.resolution)
+        assert (a.origin is None) == (b.origin is None)
+        if a.origin is not None:
+            assert a.origin.lat_deg == pytest.approx(b.origin.lat_deg, abs=SESSION_TOLERANCE["geo_deg"])
+            assert a.origin.lon_deg == pytest.approx(b.origin.lon_deg, abs=SESSION_TOLERANCE["geo_deg"])
+        assert math.degrees(a.fov_y) == pytest.approx(math.degrees(b.fov_y), abs=deg)
         for ka, kb in zip(a.keyframes, b.keyframes, strict=True):
-            assert np.array_equal(ka.position, kb.position)
-            assert ka.yaw == pytest.approx(kb.yaw, abs=1e-15) and ka.pitch == pytest.approx(kb.pitch, abs=1e-15)
-            assert (ka.target, ka.target_box, ka.intended_screen, ka.description) == (kb.target, kb.target_box, kb.intended_screen, kb.description)
+            np.testing.assert_allclose(ka.position, kb.position, rtol=0, atol=m)
+            assert ka.yaw_deg == pytest.approx(kb.yaw_deg, abs=deg) and ka.pitch_deg == pytest.approx(kb.pitch_deg, abs=deg)
+            assert (ka.target is None) == (kb.target is None) and ka.description == kb.description
+            if ka.target is not None:
+                np.testing.assert_allclose(ka.target.center, kb.target.center, rtol=0, atol=m)
+                assert (ka.target.radius, ka.target.height) == pytest.approx((kb.target.radius, kb.target.height), abs=m)
+                assert ka.target.name == kb.target.name
+            for x, y in ((ka.target_box, kb.target_box), (ka.intended_screen, kb.intended_screen)):
+                assert (x is None) == (y is None)
+                if x is not None:
+                    assert x == pytest.approx(y, abs=scr)
+    # what was read back is written back byte for byte: rounding is a fixed point
+    again = save_session(back, tmp_path / "again.json")
+    assert again.read_bytes() == path.read_bytes()
 
 
 def _reimport(path, origin):

@@ -44,13 +44,74 @@ def test_aim_projects_the_point_where_asked(cam, point, u, v):
     assert pu[0] == pytest.approx(u, abs=1e-6) and pv[0] == pytest.approx(v, abs=1e-6)
 
 
+def assert_same_values(a, b, where: str = "$", unit: str | None = None) -> None:
+    """The session-file promise: the same structure, texts and integers, and every number of a
+    known unit within ``io.SESSION_TOLERANCE`` (one unit of the last digit kept) — not bit
+    for bit, which no two CPUs or BLAS builds promise."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and list(a) == list(b), f"{where}: keys {list(a)} != {list(b)}"
+        for key in a:
+            assert_same_values(a[key], b[key], f"{where}.{key}", io.session.session_unit(key) or unit)
+    elif isinstance(a, list):
+        assert isinstance(b, list) and len(a) == len(b), f"{where}: lengths {len(a)} != {len(b)}"
+        for i, (x, y) in enumerate(zip(a, b)):
+            assert_same_values(x, y, f"{where}[{i}]", unit)
+    elif isinstance(a, float) or isinstance(b, float):
+        tol = io.SESSION_TOLERANCE[unit] if unit else 0.0
+        assert b == pytest.approx(a, abs=tol, rel=0 if unit else 1e-12), f"{where}: {a!r} != {b!r} (tolerance {tol:g})"
+    else:
+        assert a == b, f"{where}: {a!r} != {b!r}"
+
+
+def assert_same_study(committed, regenerated, names) -> None:
+    for name in names:
+        a = json.loads((committed / name).read_text(encoding="utf-8"))
+        b = json.loads((regenerated / name).read_text(encoding="utf-8"))
+        assert_same_values(a, b, name)
+
+
+@pytest.mark.slow
 def test_committed_study_is_what_the_generator_writes(tmp_path):
-    study = ex.generate(progress=False)
-    ex.write_study(tmp_path, study)
+    # The first participant (its shots do not depend on how many there are); ~5-20 s with
+    # loading both scenes, so slow — the thread-count test below regenerates all of them.
+    study = ex.generate(n_participants=1, progress=False)
+    paths = ex.write_study(tmp_path, study)
+    assert len(paths) == 2
+    assert_same_study(COMMITTED, tmp_path, [p.name for p in paths])
+
+
+def test_session_values_are_rounded_to_their_stated_digits():
+    # what the promise rests on: no more digits in the files than SESSION_DECIMALS keeps
+    data = json.loads((COMMITTED / "SIM-P01_oldtown.session.json").read_text(encoding="utf-8"))
+    kf = data["shots"][0]["keyframes"][0]
+    for value, unit in [(x, "m") for x in kf["position_m"]] + [(kf["yaw_deg"], "deg"), (kf["pitch_deg"], "deg")] + [
+        (x, "screen") for x in kf["target_box"]
+    ]:
+        digits = io.SESSION_DECIMALS[unit]
+        assert value == round(value, digits), (value, unit)
+
+
+@pytest.mark.slow
+def test_whole_study_regenerates_with_other_thread_counts(tmp_path):
+    """Issue 14: regenerated on any machine, the study is the committed one to the stated
+    tolerance. Different BLAS/OpenMP thread counts change the order of floating-point sums
+    (the differences another machine would show); each run is a fresh interpreter."""
+    import os
+    import subprocess
+    import sys
+
     committed = sorted(p.name for p in COMMITTED.glob("*.session.json"))
-    assert committed == sorted(p.name for p in tmp_path.glob("*.session.json"))
-    for name in committed:
-        assert (COMMITTED / name).read_bytes() == (tmp_path / name).read_bytes(), name
+    for threads in ("1", "2", "3"):
+        out = tmp_path / f"threads-{threads}"
+        env = dict(os.environ, OMP_NUM_THREADS=threads, OPENBLAS_NUM_THREADS=threads, MKL_NUM_THREADS=threads,
+                   NUMBA_NUM_THREADS=threads)
+        done = subprocess.run(
+            [sys.executable, "-m", "studykit.datasets.example_study", "--out", str(out)],
+            env=env, capture_output=True, text=True, timeout=600,
+        )
+        assert done.returncode == 0, done.stderr[-2000:]
+        assert sorted(p.name for p in out.glob("*.session.json")) == committed
+        assert_same_study(COMMITTED, out, committed)
 
 
 def test_study_shape_and_labels():
