@@ -234,7 +234,9 @@ try:
             b *= tex_factor[tex, 2]
         else:
             r, g, b = color[tri, 0], color[tri, 1], color[tri, 2]
-        if mat == _FACADE and abs(ny) < 0.3:
+        # the procedural patterns stand in for detail an untextured model lacks; a texture
+        # (a photographed facade, say) has its own
+        if tex < 0 and mat == _FACADE and abs(ny) < 0.3:
             # window rows on vertical walls: position along the wall (perpendicular to the
             # normal, symmetric in its sign) in window pitches, and up it in storeys
             fs = (px * nz - pz * nx) * p[P.INV_WINDOW]
@@ -255,7 +257,7 @@ try:
                 r = (r + cov * (gr - r) * fade) * shop
                 g = (g + cov * (gg - g) * fade) * shop
                 b = (b + cov * (gb - b) * fade) * shop
-        elif mat == _GRASS or mat == _FOLIAGE:
+        elif tex < 0 and (mat == _GRASS or mat == _FOLIAGE):
             # periods of 100 m and more only: finer patterns alias at aerial distances
             f = np.float32(1.0) + np.float32(0.16) * math.sin(px * np.float32(0.045) + math.sin(pz * np.float32(0.031))) \
                 * math.sin(pz * np.float32(0.052) + np.float32(0.7) * math.sin(px * np.float32(0.027)))

@@ -145,17 +145,17 @@ def test_reused_frame_buffers_do_not_leak_between_frames(small_city):
     # The renderer keeps per-thread ray buffers from frame to frame (camera rays keyed by
     # position, shadow rays keyed by the sun). Frames rendered in any order, with moving
     # cameras and a moving sun, must equal a render from freshly allocated rays
-    # (shade_ray_buffer on Camera.rays_and_directions, which allocates every call).
+    # (trace on Camera.rays_and_directions, which allocates every call).
     from studykit.render import Camera, Look, render_camera
-    from studykit.render._shade import shade_ray_buffer
+    from studykit.render._shade import trace
 
     cams = [Camera([x, 120.0, -260.0], math.radians(yaw), math.radians(-20), math.radians(50), (96, 54))
             for x, yaw in ((-40.0, 10.0), (30.0, -15.0))]
     looks = [Look(), Look(sun_heading_deg=120.0, sun_elevation_deg=25.0)]
     for cam, look in [(c, lk) for c in cams for lk in looks] + [(cams[0], looks[0])]:
         rays, dirs = cam.rays_and_directions(1)
-        fresh, fresh_ids = shade_ray_buffer(small_city, rays, look, True, cam.fov_y / cam.height, True,
-                                            origin=cam.position, directions=dirs)
+        tr = trace(small_city, rays, look, True, cam.fov_y / cam.height, True, width=cam.width)
+        fresh, fresh_ids = tr.rgb, tr.ids
         img, ids = render_camera(small_city, cam, look=look)
         np.testing.assert_array_equal(img.reshape(-1, 3), fresh)
         np.testing.assert_array_equal(ids.reshape(-1), fresh_ids)
