@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import tempfile
 import time
 import warnings
@@ -113,11 +114,11 @@ def main(argv=None) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for k, (plan, fmt, (tp, ta)) in enumerate(tqdm(jobs, desc="io bench", unit="export")):
             path = Path(tmp) / f"m{k}{SUFFIX[fmt]}"
-            start = time.perf_counter()
+            start, cpu = time.perf_counter(), time.process_time()
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", StudykitWarning)
                 report = export(plan, path, position_tolerance_m=tp, angle_tolerance_deg=ta)
-            elapsed = time.perf_counter() - start
+            elapsed, cpu = time.perf_counter() - start, time.process_time() - cpu
             back_pos, back_ang = _reimport_error(plan, path, report)
             rows.append({
                 "plan": plan.shot.shot_id, "format": fmt, "n_stages": plan.n_stages,
@@ -126,7 +127,8 @@ def main(argv=None) -> None:
                 "max_position_error_m": round(report.max_position_error_m, 4),
                 "max_angle_error_deg": round(report.max_angle_error_deg, 4),
                 "reimport_endpoint_position_error_m": back_pos, "reimport_endpoint_angle_error_deg": back_ang,
-                "export_time_s": round(elapsed, 4), "file_bytes": path.stat().st_size,
+                "export_time_s": round(elapsed, 4), "export_cpu_s": round(cpu, 4), "load_1min": os.getloadavg()[0],
+                "file_bytes": path.stat().st_size,
             })
     df = pd.DataFrame(rows)
     with pd.option_context("display.width", 200, "display.max_columns", 20):
