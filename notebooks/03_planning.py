@@ -61,7 +61,7 @@ failed = workflow.failed_plans(result)
 out.note(f"{len(plans)} of {len(result)} plans solved ({result.n_cached} from the cache); "
          f"{len(failed)} failed" + (" (listed below with their reasons)." if len(failed) else "."))
 if len(failed):
-    out.table(failed, "failed", "Plans that failed, with the full reason", key=True)
+    out.table(failed, "failed", "Plans that failed, with the full reason", key=5)
 out.table(workflow.timings_table(plans), "timings", "Solver wall-clock times (differ between runs)")
 failed
 
@@ -91,7 +91,7 @@ strip
 paths = render.top_down_map(scene, list(trajs.values()), width_px=300 if SMALL else 700)
 out.figure(paths, "fig6-paths", f"Fig. 6 — paths from above ({fig6})")
 screen = figures.screen_position_figure(trajs)
-out.figure(screen, "fig6-screen", f"Fig. 6 — target screen position over time ({fig6})", key=True,
+out.figure(screen, "fig6-screen", f"Fig. 6 — target screen position over time ({fig6})", key=4,
            caption=f"Shot {fig6}: {rule}. Grey dashed: the desired position (drawn under the methods).")
 display(paths, screen)
 

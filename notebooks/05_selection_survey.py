@@ -103,7 +103,7 @@ out.note(f"Survey clips rendered at {RESOLUTION[0]}x{RESOLUTION[1]}, {FPS:g} fps
          f"`python -m studykit.pipeline.demo --only 05 06 --param RESOLUTION=[1280,720] --param FPS=30` "
          f"(add --param DASK=<scheduler address> for a Dask cluster), or every plan's clip with "
          f"`studykit batch render {OUT_DIR}/plans -o clips-720p --resolution 1280x720 --fps 30 [--dask ADDRESS]`.",
-         name="resolution", key=True)
+         name="resolution", key=6)
 print(f"{n_clips} clips, {cost['cpu_s']:.0f} s CPU")
 files.head()
 

@@ -77,7 +77,7 @@ if simulation:
     inputs = pd.DataFrame([{"parameter": k, "value": json.dumps(v) if isinstance(v, (dict, list)) else str(v)}
                            for k, v in simulation.items() if k not in ("simulated", "definition")])
     out.table(inputs, "simulation", "SIMULATED DATA — the simulated respondents' parameters (inputs, not findings)",
-              key=True)
+              key=3)
     display(inputs)
     SIM_NOTE = ("SIMULATED respondents; their latent preference for ours (input): "
                 + ", ".join(f"{k} {v:+.2f}" for k, v in simulation["preference"].items())
@@ -97,7 +97,7 @@ summary = results[["data", "questionnaire", "label", "n", "V", "z", "p_val", "p_
 if SIM_NOTE:
     summary["simulated_preference"] = [simulation["preference"].get(c) for c in results["comparison"]]
 out.table(summary, "summary", SIM + "Preference for ours: Wilcoxon signed-rank test against 0 (Holm over the rows)",
-          caption=SIM_NOTE or "", key=True)
+          caption=SIM_NOTE or "", key=1)
 out.table(results, "results", SIM + "Wilcoxon signed-rank tests of the mean preference for ours (every column)")
 summary
 
@@ -107,7 +107,7 @@ summary
 # %%
 fig8 = analysis.plot_results(results, note=SIM_NOTE)
 out.figure(fig8, "fig8", SIM + "Fig. 8: mean preference for ours with 95 % CIs, from the survey's export",
-           caption=SIM_NOTE or "", key=True)
+           caption=SIM_NOTE or "", key=2)
 fig8
 
 # %% [markdown]

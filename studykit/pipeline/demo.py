@@ -100,7 +100,7 @@ def read_notebook(path: str | os.PathLike):
 
 #: Environment of the notebook kernels the demo starts: no progress bars in the saved
 #: notebooks (tqdm would store them frozen at 0 %) and no open3d banner.
-KERNEL_ENV = {"TQDM_DISABLE": "1", "OPEN3D_DISABLE_WEB_VISUALIZER": "true"}
+KERNEL_ENV = {"TQDM_DISABLE": "1", "STUDYKIT_NOTEBOOK_PROGRESS": "0", "OPEN3D_DISABLE_WEB_VISUALIZER": "true"}
 
 
 def _declared(path: Path) -> dict[str, Any]:

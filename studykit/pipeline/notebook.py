@@ -7,9 +7,10 @@
 - :func:`video` shows a clip inline with its path relative to the notebook's working folder,
   so the executed notebook plays it wherever the study folder is copied together with it.
 
-Progress bars: ``studykit.pipeline.demo`` runs the notebooks with ``TQDM_DISABLE=1`` so the
-saved notebooks hold no frozen bars (the demo shows its own progress on the terminal); in a
-live Jupyter session the bars are shown as usual.
+Progress bars: ``studykit.pipeline.demo`` runs the notebooks with
+``STUDYKIT_NOTEBOOK_PROGRESS=0``, and :func:`setup` then switches tqdm's bars off (a saved
+notebook would keep each bar as a widget frozen at 0 %; the demo shows its own progress on the
+terminal). In a live Jupyter session the bars are shown as usual.
 """
 
 from __future__ import annotations
@@ -17,7 +18,28 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-__all__ = ["setup", "show_figures", "video"]
+__all__ = ["setup", "show_figures", "quiet_progress", "video", "PROGRESS_ENV"]
+
+#: ``0`` in the environment: no progress bars in this kernel (set by the demo).
+PROGRESS_ENV = "STUDYKIT_NOTEBOOK_PROGRESS"
+
+
+def quiet_progress() -> None:
+    """Switch off every ``tqdm.auto`` / ``tqdm.notebook`` bar made from now on in this process,
+    also where the caller passes ``disable=False`` (studykit imports tqdm inside its functions,
+    so they all see this)."""
+    import tqdm.auto
+    import tqdm.autonotebook
+    import tqdm.notebook
+    import tqdm.std
+
+    class _Silent(tqdm.std.tqdm):
+        def __init__(self, *args, **kwargs):
+            kwargs["disable"] = True
+            super().__init__(*args, **kwargs)
+
+    for module in (tqdm.auto, tqdm.autonotebook, tqdm.notebook):
+        module.tqdm = _Silent
 
 
 def show_figures(dpi: int = 90) -> bool:
@@ -43,6 +65,8 @@ def setup(out_dir: str | os.PathLike) -> Path:
     # must precede the first import of open3d (the scene and identification packages load it)
     os.environ.setdefault("OPEN3D_DISABLE_WEB_VISUALIZER", "true")
     show_figures()
+    if os.environ.get(PROGRESS_ENV) == "0":
+        quiet_progress()
     from .demo import locate
 
     return locate(out_dir)

@@ -53,6 +53,7 @@ __all__ = [
     "environment",
     "git_info",
     "build_report",
+    "check_in_browser",
     "KEY_PACKAGES",
 ]
 
@@ -104,6 +105,18 @@ def _read_json(path: Path, what: str) -> Any:
 # --------------------------------------------------------------------------- writing
 
 
+def _key(key: bool | int) -> dict[str, int]:
+    """The manifest entry of ``key``: ``True`` = a key result, a number = a key result at that
+    place (smaller first; ``True`` counts as 100), ``False`` = none."""
+    if key is False or key is None:
+        return {}
+    if key is True:
+        return {"key": 100}
+    if isinstance(key, int) and key >= 0:
+        return {"key": key}
+    raise ReportError(f"key must be True, False or a non-negative integer (its place), got {key!r}")
+
+
 def _check_name(name: str, what: str) -> str:
     if not name or any(c in name for c in '/\\:*?"<>|') or name.startswith("."):
         raise ReportError(f"{what} {name!r} must be a plain file name (no slashes, not starting with '.')")
@@ -148,7 +161,7 @@ class StudyOutput:
         self._save()
 
     def table(self, frame, name: str, title: str, caption: str = "", float_format: str = "%.6g",
-              key: bool = False) -> Path:
+              key: bool | int = False) -> Path:
         """Write a pandas DataFrame to ``tables/<section>/<name>.csv`` (no index, floats with
         ``float_format``, so equal numbers give equal bytes) and list it in the report;
         ``key=True`` also shows it among the key results at the top of the report."""
@@ -160,10 +173,10 @@ class StudyOutput:
         with atomic_write(path) as fh:
             frame.to_csv(fh, index=False, float_format=float_format, lineterminator="\n")
         self._add({"kind": "table", "name": name, "title": title, "caption": caption,
-                   "path": path.relative_to(self.root).as_posix(), **({"key": True} if key else {})})
+                   "path": path.relative_to(self.root).as_posix(), **_key(key)})
         return path
 
-    def figure(self, fig, name: str, title: str, caption: str = "", dpi: int = 110, key: bool = False) -> Path:
+    def figure(self, fig, name: str, title: str, caption: str = "", dpi: int = 110, key: bool | int = False) -> Path:
         """Save a matplotlib figure as PNG (and SVG) under ``figures/<section>/`` and list it
         (``key=True``: also among the key results at the top of the report)."""
         if not hasattr(fig, "savefig"):
@@ -178,7 +191,7 @@ class StudyOutput:
             fig.savefig(fh, format="svg", bbox_inches="tight", metadata={"Date": None})
         path = base.with_suffix(".png")
         self._add({"kind": "figure", "name": name, "title": title, "caption": caption,
-                   "path": path.relative_to(self.root).as_posix(), **({"key": True} if key else {})})
+                   "path": path.relative_to(self.root).as_posix(), **_key(key)})
         return path
 
     def image(self, source: str | os.PathLike, name: str, title: str, caption: str = "") -> Path:
@@ -193,11 +206,11 @@ class StudyOutput:
         self._add({"kind": "media", "name": name, "title": title, "caption": caption, "path": path.relative_to(self.root).as_posix()})
         return path
 
-    def note(self, text: str, name: str | None = None, key: bool = False) -> None:
+    def note(self, text: str, name: str | None = None, key: bool | int = False) -> None:
         """A short paragraph of text in the report (plain text, escaped); ``key=True`` also
         shows it among the key results at the top."""
         self._add({"kind": "note", "name": name or f"note-{len(self.items)}", "text": str(text),
-                   **({"key": True} if key else {})})
+                   **_key(key)})
 
     def _inside(self, source: str | os.PathLike, what: str) -> Path:
         path = Path(source).resolve()
@@ -429,7 +442,8 @@ def build_report(
     git = env.get("git", {})
     commit = git.get("commit") or "unknown"
     dirty = " (with uncommitted changes)" if git.get("dirty") else ""
-    key_items = [(s, i) for s in sections for i in s["items"] if i.get("key")]
+    key_items = [(s, i) for s in sections for i in s["items"] if i.get("key") is not None and i.get("key") is not False]
+    key_items.sort(key=lambda si: 100 if si[1]["key"] is True else int(si[1]["key"]))  # stable: notebook order within a place
     if run.get("simulated", False):
         parts.append(
             "<p class='sim'><b>SIMULATED DATA.</b> The participants' keyframes and the survey responses in this "
@@ -500,3 +514,42 @@ def build_report(
     with atomic_write(out) as fh:
         fh.write("\n".join(parts))
     return out
+
+
+#: Chromium flags for a headless check on a shared machine without a sandbox or GPU.
+CHROMIUM_ARGS = ("--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
+                 "--disable-sync", "--no-first-run")
+
+
+def check_in_browser(page: str | os.PathLike, *, executable_path: str | None = "/usr/bin/chromium",
+                     width: int = 1400, height: int = 900, timeout_s: float = 30.0,
+                     screenshot: str | os.PathLike | None = None) -> dict[str, Any]:
+    """Open the report ``page`` in headless Chromium (Playwright) at ``width`` × ``height`` and
+    say what a reader gets: ``images`` (per ``<img>``: decoded), ``videos`` (per ``<video>``:
+    its readyState once loaded, ≥ 1 = playable metadata, -1 = a load error), ``key_table``
+    (the bounding box ``{x, y, width, height}`` in CSS pixels of the first table among the key
+    results, None without one) and ``page_width`` (the document's scroll width). Optionally
+    saves a ``screenshot`` of the first screen. Needs ``playwright`` (the ``notebooks`` extra)."""
+    from playwright.sync_api import sync_playwright
+
+    path = Path(page).resolve()
+    if not path.is_file():
+        raise ReportError(f"check_in_browser: {path} does not exist")
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=executable_path, args=list(CHROMIUM_ARGS))
+        try:
+            tab = browser.new_page(viewport={"width": int(width), "height": int(height)})
+            tab.goto(path.as_uri(), wait_until="load")
+            tab.wait_for_function(
+                "Array.from(document.querySelectorAll('video')).every(v => v.readyState >= 1 || v.error)",
+                timeout=timeout_s * 1000)
+            images = tab.eval_on_selector_all("img", "els => els.map(e => e.complete && e.naturalWidth > 0)")
+            videos = tab.eval_on_selector_all("video", "els => els.map(e => e.error ? -1 : e.readyState)")
+            key = tab.query_selector("#key table")
+            box = key.bounding_box() if key is not None else None
+            page_width = tab.evaluate("document.documentElement.scrollWidth")
+            if screenshot is not None:
+                tab.screenshot(path=str(screenshot))
+        finally:
+            browser.close()
+    return {"images": images, "videos": videos, "key_table": box, "page_width": page_width}

@@ -140,15 +140,15 @@ def test_key_results_come_first_with_sensible_digits_and_wide_tables_fold(tmp_pa
     assert "the gimbal pitch limit at stage 12)</td>" in page, "long texts are shown in full"
 
 
+@pytest.mark.slow
 def test_copied_report_loads_every_image_and_video_in_chromium(tmp_path):
     """The report's folder alone, copied elsewhere, shows every image and plays every video
     (headless Chromium through Playwright)."""
     import shutil
     import subprocess
 
-    playwright = pytest.importorskip("playwright.sync_api", reason="playwright is not installed")
-    chromium = shutil.which("chromium") or "/usr/bin/chromium"
-    if not os.path.exists(chromium):
+    pytest.importorskip("playwright.sync_api", reason="playwright is not installed")
+    if not os.path.exists("/usr/bin/chromium"):
         pytest.skip("no Chromium at /usr/bin/chromium")
     import imageio_ffmpeg
 
@@ -164,25 +164,7 @@ def test_copied_report_loads_every_image_and_video_in_chromium(tmp_path):
     moved = tmp_path / "elsewhere" / "reports"
     shutil.copytree(built.parent, moved)
     shutil.rmtree(root)  # nothing may come from the study folder any more
-    result = check_page_media(moved / "index.html", chromium, playwright)
+    result = report.check_in_browser(moved / "index.html")
     assert result["images"] and all(result["images"]), result
     assert len(result["videos"]) == 2 and all(v >= 1 for v in result["videos"]), result
-
-
-def check_page_media(page_path, chromium, playwright) -> dict:
-    """In headless Chromium: whether each <img> of the page decoded (natural width > 0) and the
-    readyState each <video> reaches (>= 1: metadata loaded; 0 or an error: it did not load)."""
-    with playwright.sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=chromium, args=[
-            "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
-            "--disable-sync", "--no-first-run"])
-        try:
-            page = browser.new_page(viewport={"width": 1400, "height": 900})
-            page.goto(page_path.resolve().as_uri(), wait_until="load")
-            page.wait_for_function(
-                "Array.from(document.querySelectorAll('video')).every(v => v.readyState >= 1 || v.error)", timeout=20000)
-            images = page.eval_on_selector_all("img", "els => els.map(e => e.complete && e.naturalWidth > 0)")
-            videos = page.eval_on_selector_all("video", "els => els.map(e => e.error ? -1 : e.readyState)")
-        finally:
-            browser.close()
-    return {"images": images, "videos": videos}
+    assert result["page_width"] <= 1400, "nothing wider than the window"

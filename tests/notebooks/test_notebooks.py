@@ -180,3 +180,30 @@ def test_failing_notebook_is_named(tmp_path):
         demo.run(tmp_path / "out", notebook_dir=broken, report=None, progress=False)
     record = json.loads((tmp_path / "out" / "run.json").read_text())
     assert record["notebooks"][0]["status"] == "failed"
+
+
+@slow
+def test_the_report_travels_and_shows_the_key_results_first(small_run, tmp_path):
+    """The report's folder copied alone elsewhere: every image decodes and every video plays
+    in headless Chromium, and the summary of the tests sits on the first screen at 1400 px."""
+    import shutil
+
+    pytest.importorskip("playwright.sync_api", reason="playwright is not installed")
+    if not shutil.which("chromium") and not __import__("os").path.exists("/usr/bin/chromium"):
+        pytest.skip("no Chromium at /usr/bin/chromium")
+    from studykit.pipeline import report
+
+    root, _ = small_run
+    moved = tmp_path / "copy" / "report"
+    shutil.copytree(root / "report", moved)
+    page = (moved / "index.html").read_text(encoding="utf-8")
+    assert "../" not in "".join(re.findall(r'(?:src|href)="([^"]+)"', page)), "links leave the report folder"
+    assert "/shared/" not in page
+    result = report.check_in_browser(moved / "index.html", screenshot=tmp_path / "first-screen.png")
+    assert result["images"] and all(result["images"]), result["images"]
+    assert result["videos"] and all(v >= 1 for v in result["videos"]), result["videos"]
+    box = result["key_table"]
+    assert box is not None and box["x"] + box["width"] <= 1400 and box["y"] + box["height"] <= 900, box
+    assert result["page_width"] <= 1400
+    key = page[page.index("id='key'"):page.index("<nav>")]
+    assert "SIMULATED" in key and "Preference for ours" in key and "simulated respondents" in key.lower()
