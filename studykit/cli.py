@@ -195,7 +195,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     plans = workflow.plans_table(result, table)
     out = Path(args.out)
     workflow.save_plans(plans, out, options)
-    for r in result:
+    for name in result:
+        r = result[name]
         if not r.ok:
             print(f"{r.name:>28s}  failed: {cli_message(str(r.error), 'plan')}", file=sys.stderr)
             continue
@@ -207,7 +208,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             report = io.export(traj, target, args.export)
             line += f"  ({args.export}: {report.n_waypoints} waypoints)"
         print(line)
-    failed = sum(not r.ok for r in result)
+    failed = len(result.failed)
     print(f"{len(result) - failed} of {len(result)} plans written to {out}")
     return 1 if failed or len(jobs) < len(shots) * len(methods) else 0
 

@@ -88,8 +88,6 @@ def test_plan_without_targets_plans_what_it_can_and_says_how_to_identify(tmp_pat
     planned and the message says how to get targets for the others."""
     session = json.loads((ROOT / "data" / "sessions-example" / "P02.json").read_text())
     session["scene"] = "an-unknown-place"
-    for shot in session["shots"]:
-        shot["scene"] = "an-unknown-place"
     src = tmp_path / "P02.json"
     src.write_text(json.dumps(session))
     code = cli.main(["plan", str(src), "--method", "all", "--stages", "20", "--out", str(tmp_path / "plans"), "--quiet"])
