@@ -245,8 +245,9 @@ def discrepancy(traj_a: Trajectory, traj_b: Trajectory, n: int = 101) -> float:
     return float(np.sum(dpos + dang))
 
 
-def summary(traj: Trajectory, fps: float = 30.0, rule: str | None = None) -> dict[str, Any]:
-    """One row: method, shot, solver numbers, framing, visibility, smoothness, feasibility."""
+def summary(traj: Trajectory, fps: float = 30.0, rule: str | None = None, *, scene=None) -> dict[str, Any]:
+    """One row: method, shot, solver numbers, framing, visibility, smoothness, feasibility;
+    with a ``scene`` also clearance and occlusion (:func:`studykit.metrics.scene.scene_summary`)."""
     shot = _shot_of(traj)
     row: dict[str, Any] = {
         "shot_id": shot.shot_id,
@@ -271,6 +272,10 @@ def summary(traj: Trajectory, fps: float = 30.0, rule: str | None = None) -> dic
         ie = intent_error(traj, fps)
         if ie is not None:
             row.update(intent_median_deg=ie.median_deg, intent_p95_deg=ie.p95_deg)
+    if scene is not None:
+        from .scene import scene_summary
+
+        row.update(scene_summary(traj, scene, fps, fully_visible=vis.fully_visible if shot.has_targets else None))
     row.update(jerk_cost(traj))
     feas = feasibility(traj)
     row.update(worst_violation=feas["worst_violation"], worst_quantity=feas["worst_quantity"], max_speed=feas["max_speed"])
