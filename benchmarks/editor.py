@@ -119,6 +119,8 @@ class LabServer:
                f"--ServerApp.root_dir={self.root}", "--LabApp.expose_app_in_browser=True",
                f"--LabApp.user_settings_dir={self._settings()}", f"--LabApp.workspaces_dir={self.root / 'workspaces'}",
                "--LabApp.news_url=", "--ServerApp.terminals_enabled=False"]
+        if hasattr(os, "geteuid") and os.geteuid() == 0:
+            cmd.append("--allow-root")  # containers and CI runners often run as root
         self._log_file = open(self.log, "wb")  # noqa: SIM115 - closed in stop()
         self.proc = subprocess.Popen(cmd, stdout=self._log_file, stderr=subprocess.STDOUT, env=env, cwd=self.root)
         deadline = time.monotonic() + timeout
@@ -161,6 +163,9 @@ def launch_chromium(pw, user_data_dir: Path):
 def open_editor_notebook(page, lab: LabServer, timeout_s: float = 240.0):
     """Open the notebook, run all cells, wait for the last cell's output and both plans;
     returns the editor element's locator."""
+    # JupyterLab may ask to rebuild for a prebuilt extension of another package (dash): no
+    dialog = page.locator(".jp-Dialog")
+    page.add_locator_handler(dialog, lambda: dialog.get_by_role("button", name="Cancel").click())
     page.goto(lab.notebook_url())
     page.wait_for_selector(".jp-NotebookPanel .jp-Cell", timeout=60_000)
     page.wait_for_function("() => window.jupyterapp && window.jupyterapp.shell.currentWidget"

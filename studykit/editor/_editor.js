@@ -25,6 +25,11 @@ function h(tag, attrs = {}, parent = null, text = null) {
 function render({ model, el }) {
   el.classList.add("sk-editor");
   el.tabIndex = 0;
+  // Lumino (JupyterLab) leaves keys alone inside an element that asks for it
+  el.dataset.lmSuppressShortcuts = "true";
+  el.addEventListener("pointerdown", (ev) => {
+    if (!["INPUT", "SELECT", "BUTTON"].includes(ev.target.tagName)) el.focus({ preventScroll: true });
+  });
   let editCounter = 0;
   const pending = new Map();   // edit_id -> time of the action (ms), for the latency record
   const latencies = [];

@@ -30,7 +30,7 @@ import numpy as np
 from ..errors import PlanningError, StudykitError
 from ..shot import Shot, Trajectory
 
-__all__ = ["KeyframeWarning", "LatestWorker", "PlanResult", "plan_capturing", "keyframe_of_warning"]
+__all__ = ["KeyframeWarning", "LatestWorker", "PlanResult", "plan_capturing", "keyframe_of_warning", "clearance_warnings"]
 
 # warnings.catch_warnings swaps process-wide state; the editor's threads take turns with it.
 _WARNINGS_LOCK = threading.Lock()
@@ -115,20 +115,25 @@ def capture(fn: Callable, *args, **kwargs):
     return result, error, ours
 
 
-def _plan_kwargs(scene) -> dict[str, Any]:
-    """``scene=`` for planners that take it (collision warnings), else nothing."""
+def _plan_kwargs(scene, scene_aware: bool) -> dict[str, Any]:
+    """``scene=`` when asked for and the planner takes it."""
     from ..planner import plan
 
-    return {"scene": scene} if scene is not None and "scene" in inspect.signature(plan).parameters else {}
+    if scene_aware and scene is not None and "scene" in inspect.signature(plan).parameters:
+        return {"scene": scene}
+    return {}
 
 
-def plan_capturing(version: int, shot: Shot, method: str, options, scene, warm: Trajectory | None) -> PlanResult:
+def plan_capturing(version: int, shot: Shot, method: str, options, scene, warm: Trajectory | None,
+                   scene_aware: bool = False) -> PlanResult:
     """Plan ``shot`` with ``method``, warm-started from ``warm`` when given (a cold solve
-    if the warm one fails: a previous plan of a very different shot can mislead the solver)."""
+    if the warm one fails: a previous plan of a very different shot can mislead the solver).
+    ``scene_aware`` passes the scene to the planner (clearance rows and occlusion cost; a
+    new build per shot, see :mod:`studykit.planner.scene_terms`)."""
     from ..planner import plan
 
     ray_cast = scene.center_ray_cast if scene is not None else None
-    extra = _plan_kwargs(scene)
+    extra = _plan_kwargs(scene, scene_aware)
     t0 = time.perf_counter()
     traj, error, log = capture(plan, shot, method, options, ray_cast=ray_cast, warm_start=warm, **extra)
     if error is not None and warm is not None and isinstance(error, PlanningError):
@@ -140,6 +145,42 @@ def plan_capturing(version: int, shot: Shot, method: str, options, scene, warm: 
         for w in log
     )
     return PlanResult(version, method, traj, None if error is None else str(error), found, seconds)
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """``[(start, stop)]`` of the True runs of a 1-D bool array."""
+    edges = np.diff(np.concatenate([[0], mask.astype(int), [0]]))
+    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)))
+
+
+def clearance_warnings(scene, shot: Shot, clearance_m: float, traj: Trajectory | None = None,
+                       samples_per_stage: int = 4) -> list[KeyframeWarning]:
+    """"Too close to a building": keyframes (``traj`` None) or the planned path (sampled
+    ``samples_per_stage`` times per stage) closer than ``clearance_m`` to the scene's geometry,
+    by exact signed distance (:func:`studykit.scene.distance.nearest`). One warning per
+    keyframe, or per stretch of the path, naming the object and the distance; a stretch is
+    shown at the keyframe nearest in progress to its closest point."""
+    from ..scene import distance as sd
+
+    out = []
+    if traj is None:
+        near = sd.nearest(scene, shot.positions)
+        names = near.object_names(scene)
+        for i in np.flatnonzero(near.distance < clearance_m):
+            where = "lies inside" if near.distance[i] < 0 else f"is {near.distance[i]:.1f} m from"
+            out.append(KeyframeWarning(int(i), "editor", f"keyframe {int(i)} {where} {names[i]!r}, closer than the "
+                                       f"clearance {clearance_m:g} m (too close to a building: the drone cannot fly there)"))
+        return out
+    t = np.linspace(traj.t[0], traj.t[-1], traj.n_stages * samples_per_stage + 1)
+    smp = traj.sample(t)
+    near = sd.nearest(scene, smp.position)
+    for a, b in _runs(near.distance < clearance_m):
+        j = a + int(np.argmin(near.distance[a:b]))
+        name = scene.object(int(near.object_id[j])).name
+        k = _keyframe_at_time(traj, shot, float(t[j]))
+        out.append(KeyframeWarning(k, traj.method, f"the {traj.method} path passes {near.distance[j]:.1f} m from {name!r} at "
+                                   f"t = {t[j]:.1f} s ({t[a]:.1f}-{t[b - 1]:.1f} s closer than the clearance {clearance_m:g} m)"))
+    return out
 
 
 class LatestWorker:

@@ -24,8 +24,10 @@ __all__ = ["MapView", "PreviewPose", "data_url", "preview_frame", "trajectory_po
 # Traces are sampled at this rate: enough to see where framing goes wrong, cheap to recompute
 # after every edit (a 20 s shot is 200 samples).
 _TRACE_FPS = 10.0
-# Map margin around the shot when the scene has no built-up extent to show (m).
-_MAP_MARGIN_M = 80.0
+# Map margin around the shot's keyframes and targets, and the smallest map side (m); without
+# a shot the map shows the scene's built-up extent (or its bounds).
+_MAP_MARGIN_M = 100.0
+_MAP_MIN_SPAN_M = 300.0
 
 
 def data_url(image: np.ndarray, fmt: str = "png", quality: int = 85) -> str:
@@ -60,13 +62,13 @@ class MapView:
     def of(cls, scene, shot: Shot | None, width_px: int = 640, extent=None) -> "MapView":
         from ..render import render_top_down
 
-        if extent is None and not scene.metadata.get("extent_m") and shot is not None:
-            # a loaded city model can be kilometres wide: show the shot's neighbourhood
+        if extent is None and shot is not None:
+            # the shot's neighbourhood, square: finer to drag in than a whole city
             p = shot.positions
             pts = np.concatenate([p, np.array([kf.target.center for kf in shot.keyframes if kf.target is not None]).reshape(-1, 3)])
             e0, e1 = pts[:, 2].min() - _MAP_MARGIN_M, pts[:, 2].max() + _MAP_MARGIN_M
             n0, n1 = pts[:, 0].min() - _MAP_MARGIN_M, pts[:, 0].max() + _MAP_MARGIN_M
-            span = max(e1 - e0, n1 - n0)
+            span = max(e1 - e0, n1 - n0, _MAP_MIN_SPAN_M)
             ec, nc = (e0 + e1) / 2, (n0 + n1) / 2
             extent = (ec - span / 2, ec + span / 2, nc - span / 2, nc + span / 2)
         img, ext = render_top_down(scene, extent, width_px)

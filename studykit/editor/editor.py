@@ -27,7 +27,8 @@ from ..errors import EditorError, StudykitError
 from ..shot import Keyframe, Shot, Target, Trajectory
 from . import _views
 from ._draft import Draft, keep_aim, keyframe_at
-from ._replan import KeyframeWarning, LatestWorker, PlanResult, capture, keyframe_of_warning, plan_capturing
+from ._replan import (KeyframeWarning, LatestWorker, PlanResult, capture, clearance_warnings, keyframe_of_warning,
+                      plan_capturing)
 
 __all__ = ["ShotEditor", "DEFAULT_OPTIONS_N"]
 
@@ -57,13 +58,18 @@ class ShotEditor:
     ``options``: :class:`~studykit.planner.PlannerOptions` (default ``N=40``);
     ``origin``: the :class:`~studykit.shot.GeoOrigin` for exports when the shot has none;
     ``debounce_s``: quiet time before a re-plan starts; ``keep_aim``: moving a keyframe turns
-    its camera with the bearing to its target. Display the editor (or :attr:`widget`) in
+    its camera with the bearing to its target; ``clearance_m`` (default
+    ``options.clearance_m``): keyframes and paths closer to the scene are warned about;
+    ``scene_aware``: plan with the scene in the problem (``plan(..., scene=)``: clearance
+    rows, occlusion cost — a new problem build for every edited shot, seconds, so off by
+    default). Display the editor (or :attr:`widget`) in
     JupyterLab to edit with the mouse; call the methods to edit from code.
     """
 
     def __init__(self, shot: Shot | None = None, scene=None, *, baseline: str = "ang", options=None, origin=None,
                  preview_resolution: tuple[int, int] = (320, 180), map_width_px: int = 640, map_extent=None,
-                 debounce_s: float = 0.03, keep_aim: bool = True, nudge_m: float = 1.0, shot_id: str = "editor") -> None:
+                 debounce_s: float = 0.03, keep_aim: bool = True, nudge_m: float = 1.0, shot_id: str = "editor",
+                 clearance_m: float | None = None, scene_aware: bool = False) -> None:
         from ..planner import PlannerOptions
         from ..scene import Scene, example
 
@@ -84,6 +90,11 @@ class ShotEditor:
         self.origin = origin
         self.preview_resolution = (int(preview_resolution[0]), int(preview_resolution[1]))
         self.keep_aim = bool(keep_aim)
+        self.scene_aware = bool(scene_aware)
+        c = clearance_m if clearance_m is not None else getattr(options, "clearance_m", 4.0)
+        if not (isinstance(c, (int, float)) and math.isfinite(c) and c >= 0):
+            raise EditorError(f"ShotEditor: clearance_m must be a number of metres >= 0, got {clearance_m!r}")
+        self.clearance_m = float(c)
         self.nudge_m = float(nudge_m)
         draft = Draft.of(shot, scene.name, shot_id)
         if shot is not None and draft.template.get("scene") in (None, "none"):
@@ -97,7 +108,8 @@ class ShotEditor:
         self._edit_ids: dict[int, Any] = {0: None}
         self._results: dict[str, PlanResult] = {}
         self._traces: dict[str, dict] = {}
-        self._cache: collections.OrderedDict[int, tuple[Draft, dict, dict]] = collections.OrderedDict()
+        self._clearance: dict[str | None, list[KeyframeWarning]] = {}
+        self._cache: collections.OrderedDict[int, tuple[Draft, dict, dict, dict]] = collections.OrderedDict()
         self._warm: dict[str, Trajectory] = {}
         self._primed: set[str] = set()
         self._selected: int | None = 0 if len(draft) else None
@@ -182,6 +194,8 @@ class ShotEditor:
                     # a failed plan usually names the keyframe at fault: show it there
                     k = keyframe_of_warning(r.error, draft.shot)
                     out.append(KeyframeWarning(k, m, f"not planned: {r.error}", "PlanningError"))
+            for found in self._clearance.values():
+                out += found
             return out + self._missing_targets(draft)
 
     def warnings_of(self, i: int) -> list[KeyframeWarning]:
@@ -237,9 +251,9 @@ class ShotEditor:
         self._edit_ids[v] = edit_id
         cached = self._cache.get(id(draft))
         if cached is not None and cached[0] is draft:
-            self._results, self._traces = dict(cached[1]), dict(cached[2])
+            self._results, self._traces, self._clearance = dict(cached[1]), dict(cached[2]), dict(cached[3])
         else:
-            self._results, self._traces = {}, {}
+            self._results, self._traces, self._clearance = {}, {}, {}
         n = len(draft)
         if self._selected is not None and self._selected >= n:
             self._selected = n - 1 if n else None
@@ -524,7 +538,8 @@ class ShotEditor:
                 missing = [i for i, kf in enumerate(shot.keyframes) if kf.target is None]
                 res = PlanResult(version, method, None, f"{_NO_TARGET} {missing}", (), 0.0)
             else:
-                res = plan_capturing(version, shot, method, self.options, self.scene, self._warm.get(method))
+                res = plan_capturing(version, shot, method, self.options, self.scene, self._warm.get(method),
+                                     self.scene_aware)
             if res.trajectory is not None:
                 self._warm[method] = res.trajectory
                 done.append(res)
@@ -533,19 +548,34 @@ class ShotEditor:
                 # the planner builds its re-plan solver on the first warm start: do that now,
                 # not on the user's first drag (the result is the same shot's and is dropped)
                 self._primed.add(method)
-                plan_capturing(version, shot, method, self.options, self.scene, res.trajectory)
-        if done:
-            self._tracer.submit((draft, done))
+                plan_capturing(version, shot, method, self.options, self.scene, res.trajectory, self.scene_aware)
+        self._tracer.submit((version, draft, done))
 
     def _trace_job(self, payload, worker) -> None:
-        draft, done = payload
+        """Off the re-plan's critical path: the traces, and the clearance checks of the
+        keyframes and of each planned path (the exact distances of open3d)."""
+        version, draft, done = payload
+        if version != self.version:
+            return
+        near = clearance_warnings(self.scene, draft.shot, self.clearance_m)
+        with self._lock:
+            if version == self._version:
+                self._clearance[None] = near
+                self._publish_warnings(draft)
         for res in done:
             if worker.superseded() or res.version != self.version:
                 return
-            self._apply_traces(res, draft, _views.traces(res.trajectory))
+            extra = clearance_warnings(self.scene, draft.shot, self.clearance_m, res.trajectory)
+            self._apply_traces(res, draft, _views.traces(res.trajectory), extra)
+
+    def _publish_warnings(self, draft: Draft) -> None:
+        self._remember(draft)
+        if self._view is not None:
+            self._view.plans_changed()
+        self._changed.notify_all()
 
     def _remember(self, draft: Draft) -> None:
-        self._cache[id(draft)] = (draft, dict(self._results), dict(self._traces))
+        self._cache[id(draft)] = (draft, dict(self._results), dict(self._traces), dict(self._clearance))
         self._cache.move_to_end(id(draft))
         while len(self._cache) > _CACHE_SHOTS:
             self._cache.popitem(last=False)
@@ -566,15 +596,13 @@ class ShotEditor:
                 self._request_preview()
             self._changed.notify_all()
 
-    def _apply_traces(self, res: PlanResult, draft: Draft, tr: dict) -> None:
+    def _apply_traces(self, res: PlanResult, draft: Draft, tr: dict, extra: list) -> None:
         with self._lock:
             if res.version != self._version:
                 return
             self._traces[res.method] = tr
-            self._remember(draft)
-            if self._view is not None:
-                self._view.plans_changed()
-            self._changed.notify_all()
+            self._clearance[res.method] = extra
+            self._publish_warnings(draft)
 
     def _job_failed(self, payload, exc: BaseException) -> None:
         with self._lock:

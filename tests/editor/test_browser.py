@@ -13,6 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from studykit.io.session import SESSION_TOLERANCE
+
 from benchmarks.editor import CHROMIUM, LabServer, drag_keyframe, launch_chromium, open_editor_notebook, wait_replanned
 
 SHOTS = Path(os.environ.get("STUDYKIT_SCREENSHOTS", "/tmp/studykit-editor-screenshots"))
@@ -94,10 +96,13 @@ def test_drag_in_jupyterlab_replans_updates_the_preview_and_saves(lab, tmp_path)
         page.screenshot(path=str(SHOTS / "editor-saved.png"), full_page=True)
         ctx.close()
 
+    # the same shot, to the digits a session file keeps (metres to 1 µm, degrees to 1e-7°)
+    tol = SESSION_TOLERANCE
     loaded = io.load_session(target).shots[0]
     assert len(loaded.keyframes) == len(shown)
     for kf, s in zip(loaded.keyframes, shown):
-        np.testing.assert_allclose(kf.position, [s["north"], s["up"], s["east"]], rtol=0, atol=1e-9)
-        assert kf.yaw_deg == pytest.approx(s["yaw_deg"], abs=1e-9) and kf.pitch_deg == pytest.approx(s["pitch_deg"], abs=1e-9)
-        assert kf.target is not None and kf.target.center[0] == pytest.approx(s["target"]["north"], abs=1e-9)
+        np.testing.assert_allclose(kf.position, [s["north"], s["up"], s["east"]], rtol=0, atol=tol["m"])
+        assert kf.yaw_deg == pytest.approx(s["yaw_deg"], abs=tol["deg"])
+        assert kf.pitch_deg == pytest.approx(s["pitch_deg"], abs=tol["deg"])
+        assert kf.target is not None and kf.target.center[0] == pytest.approx(s["target"]["north"], abs=tol["m"])
 

@@ -13,6 +13,7 @@ from studykit import io
 from studykit.editor import ShotEditor, example_shot
 from studykit.editor import _replan
 from studykit.errors import EditorError
+from studykit.io.session import SESSION_TOLERANCE
 from studykit.shot import GeoOrigin
 
 
@@ -125,6 +126,28 @@ def test_planner_warnings_are_shown_next_to_their_keyframe(make_editor, scene, s
     assert not any("cannot be framed whole" in w.message for k in (0, 2) for w in ed.warnings_of(k))
 
 
+def test_keyframes_and_paths_too_close_to_a_building_are_warned_about(make_editor, scene, shot):
+    from studykit.scene import distance
+
+    ed = make_editor(shot)
+    tower = shot.keyframes[1].target
+    # 1.5 m out from the tower's surface, on the side facing the keyframe
+    p = tower.center + np.array([-tower.radius - 3.0, 0.0, 0.0])
+    q = distance.nearest(scene, p).point[0]
+    p = q + (p - q) / np.linalg.norm(p - q) * 1.5
+    assert distance.nearest(scene, p).distance[0] == pytest.approx(1.5, abs=0.05)
+    ed.move(1, north_m=p[0], east_m=p[2], up_m=p[1])
+    ed.wait()
+    ed.wait_traces()
+    deadline = time.monotonic() + 30
+    while not any("closer than the clearance" in w.message for w in ed.warnings_of(1)) and time.monotonic() < deadline:
+        time.sleep(0.05)  # the keyframe check runs beside the traces
+    near = [w for w in ed.warnings_of(1) if w.source == "editor" and "closer than the clearance" in w.message]
+    assert near and "water_tower" in near[0].message, ed.warnings
+    assert not any("closer than the clearance" in w.message for w in ed.warnings_of(0) + ed.warnings_of(2)
+                   if w.source == "editor")
+
+
 @pytest.mark.parametrize(("message", "expected"), [
     ("shot 's': keyframe 2: target 'x' (40.0 m tall) cannot be framed whole", 2),
     ("shot 's', method 'ours': the target leaves the image between stages, first at t = 0.00 s (3% ...)", 0),
@@ -191,8 +214,14 @@ def test_save_reloads_into_the_same_shot(make_editor, scene, shot, tmp_path):
     ed.nudge(1, d_north_m=-7.0)
     path = ed.save(tmp_path / "designed.session.json", participant="P1")
     loaded = io.load_session(path)
-    assert loaded.shots[0] == ed.shot.replace(participant="P1", scene=scene.name)
-    assert loaded.tool == "studykit.editor"
+    got, want = loaded.shots[0], ed.shot
+    assert (got.participant, got.scene, loaded.tool) == ("P1", scene.name, "studykit.editor")
+    # the same shot to the digits a session file keeps (metres to 1 µm, degrees to 1e-7°)
+    np.testing.assert_allclose(got.positions, want.positions, rtol=0, atol=SESSION_TOLERANCE["m"])
+    for a, b in zip(got.keyframes, want.keyframes):
+        assert a.yaw_deg == pytest.approx(b.yaw_deg, abs=SESSION_TOLERANCE["deg"])
+        assert a.pitch_deg == pytest.approx(b.pitch_deg, abs=SESSION_TOLERANCE["deg"])
+        np.testing.assert_allclose(a.target.center, b.target.center, rtol=0, atol=SESSION_TOLERANCE["m"])
 
 
 def test_export_writes_the_plan_in_every_mission_format(make_editor, shot, tmp_path):
