@@ -19,6 +19,7 @@ from pathlib import Path
 
 from .._atomic import atomic_path
 from ..errors import IdentifyError
+from .extent import EXTENTS
 
 __all__ = ["register", "main", "resolve_scene"]
 
@@ -53,7 +54,7 @@ def _run(args: argparse.Namespace) -> int:
     boxes = "center" if args.boxes == "center" else None
     shots, reports = [], []
     for shot in session.shots:
-        res = identify(shot, scene, boxes, assign=args.assign, object_ids=not args.no_object_ids)
+        res = identify(shot, scene, boxes, assign=args.assign, object_ids=not args.no_object_ids, extent=args.extent)
         shots.append(res.shot)
         rep = res.report()
         rep.insert(0, "shot_id", shot.shot_id)
@@ -82,6 +83,9 @@ def register(subparsers) -> None:
     p.add_argument("--boxes", choices=("keyframe", "center"), default="keyframe", help="where the 2D boxes come from")
     p.add_argument("--assign", choices=("box", "paper"), default="box", help="assignment rule (default: box)")
     p.add_argument("--no-object-ids", action="store_true", help="plain DBSCAN, ignore the scene's object ids (the paper)")
+    p.add_argument("--extent", choices=EXTENTS, default="auto",
+                   help="target cylinder: auto (whole object with ids, else completed from more views), object, views, "
+                        "or hits (the paper's: the box hits only)")
     p.add_argument("--report", help="write the per-keyframe report table to this CSV")
     p.set_defaults(func=_run)
 
