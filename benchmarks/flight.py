@@ -1,23 +1,31 @@
 """Benchmark of the flight module against the simulated vehicle (``make bench``).
 
-Measures, on a 60 s orbit plan (synthetic, camera on a target) and on planner plans of
-benchmark shots when the planner is available:
+What issue 13 asks of a replay, measured on :class:`~studykit.flight.sim.SimVehicle` (the
+ArduPilot Copter personality with its default parameters):
 
-- setpoint period jitter at 20 Hz over the 60 s plan in real time (p95 of
-  ``|period - 50 ms|``, on the sending side and as received by the vehicle);
-- position and camera-angle tracking RMS without wind, with ``type_mask`` 2048 (yaw rate
-  ignored, the ArduPilot default) and 0 (yaw-rate feed-forward);
-- what wind (mean + gusts) and GPS noise do to tracking and to the framing error of the
-  flown trajectory: the angle between the camera's forward axis and the target (orbit), and
-  the shift of the target's direction in the image between flown and planned.
+- the vehicle's limits read from its parameters over MAVLink (``read_envelope``), every
+  benchmark shot (``data/benchmarks``) planned with them (``ours``; time-scaled along its
+  path only where a bound the planner does not model, e.g. ``WPNAV_ACCEL_Z``, is exceeded);
+- each replayed (simulator in its own process, 2x real time): completes; flown vs planned
+  position RMS (target <= 0.3 m) and camera-angle RMS of the *achieved* camera (the vehicle's
+  ATTITUDE composed with the servo mount's body-frame report; target <= 1 deg); then the
+  end's hold over 10 s of the vehicle's time (altitude within 0.5 m, position within 1 m);
+- every abort path (Ctrl-C, tracking error, link loss, autopilot freeze, companion freeze)
+  on one shot, with its hold numbers;
+- on the first shots, yaw-rate feed-forward (type_mask 0) against the default (2048);
+- one 60 s orbit in real time for the setpoint jitter (p95 of ``|period - 50 ms|``).
 
-Writes ``reports/bench/flight.csv``. ``--quick`` runs everything at 4x real time.
+Each row carries the wall time, the CPU time of this process and its children, and the load
+average at its start. Writes ``reports/bench/flight.csv``. ``--quick``: 3 shots, no real-time run.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import os
+import resource
 import time
 from pathlib import Path
 
@@ -25,119 +33,173 @@ import numpy as np
 
 __all__ = ["main"]
 
-_TARGETS = {"jitter_p95_ms": 5.0, "position_rms_m": 0.3, "camera_angle_rms_deg": 1.0}
+_TARGETS = {"position_rms_m": 0.3, "camera_angle_rms_deg": 1.0, "hold_altitude_m": 0.5, "hold_position_m": 1.0,
+            "jitter_p95_ms": 5.0}  # fmt: skip
+SPEEDUP = 2.0  # a loaded 2-core machine starves a faster simulator (see the CPU and load columns)
+HOLD_S = 10.0
 
 
-def _fly(plan, *, speedup: float, yaw_ff: bool = False, **sim_kw):
-    from studykit.flight import Geofence, compare, replay
-    from studykit.flight.sim import SimProcess
-
-    # Home on the ground under the middle of the plan, so the benchmark shots' 100+ m spans fit.
-    centre = 0.5 * (plan.position.min(axis=0) + plan.position.max(axis=0))
-    home = np.array([centre[0], 0.0, centre[2]])
-    # The vehicle runs in its own process, as a real one would: no shared interpreter lock.
-    sim = SimProcess(speedup=speedup, estimate_delay_s=2.0, **sim_kw)
-    receipts = np.zeros((0, 2))
-    try:
-        t0 = time.monotonic()
-        result = replay(plan, sim.connect, yaw_rate_feedforward=yaw_ff, hold_s=1.0,
-                        max_tracking_error_m=10.0, home=home, fence=Geofence(radius_m=300.0))  # fmt: skip
-        wall = time.monotonic() - t0
-    finally:
-        receipts = sim.stop()
-    if not result.ok:
-        raise RuntimeError(f"benchmark replay aborted: {result.reason}")
-    return result, compare(result.log, plan), receipts, wall
+def _cpu() -> float:
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
 
 
-def _jitter_ms(periods: np.ndarray, nominal: float) -> tuple[float, float]:
-    dev = np.abs(periods - nominal) * 1000.0
-    return float(np.percentile(dev, 95)), float(dev.max())
+def _home_and_fence(plan):
+    from studykit.flight import Geofence
+
+    # Home on the ground under the plan's start (take off into it); a fence wide enough for the
+    # benchmark shots' 100+ m spans.
+    from studykit.flight.setpoints import default_home
+
+    return default_home(plan), Geofence(radius_m=300.0)
 
 
-def _view_direction(position, yaw, pitch, target):
-    from studykit import geometry
-
-    d = geometry.world_to_view(target[None, :] if target.ndim == 1 else target, position, yaw, pitch)
-    return d / np.linalg.norm(d, axis=-1, keepdims=True)
-
-
-def _framing(comparison, plan) -> dict[str, float]:
-    """Framing numbers of the flown trajectory (degrees)."""
-    from studykit import geometry
-    from studykit.flight import target_angle_error
-
-    flown = comparison.flown
-    planned = plan.sample(plan.t[0] + np.clip(flown.t, 0, plan.end_time))
-    out: dict[str, float] = {}
-    shot = plan.shot
-    if shot is None or shot.keyframes[0].target is None:
-        return out
-    centre = np.asarray(shot.keyframes[0].target.center)
-    ok = np.all(np.isfinite(flown.camera_pitch)) and np.all(np.isfinite(flown.camera_yaw))
-    if not ok:
-        return out
-    flown_dir = np.stack([_view_direction(flown.position[i], flown.camera_yaw[i], flown.camera_pitch[i], centre)
-                          for i in range(len(flown.t))])  # fmt: skip
-    plan_dir = np.stack([_view_direction(planned.position[i], planned.camera_yaw[i], planned.camera_pitch[i], centre)
-                         for i in range(len(flown.t))])  # fmt: skip
-    shift = np.degrees(geometry.angle_between(flown_dir.reshape(-1, 3), plan_dir.reshape(-1, 3)))
-    out["framing_shift_rms_deg"] = float(np.sqrt(np.mean(shift**2)))
-    out["framing_shift_p95_deg"] = float(np.percentile(shift, 95))
-    out["target_angle_flown_median_deg"] = float(np.median(target_angle_error(flown, centre)))
-    out["target_angle_planned_median_deg"] = float(np.median(target_angle_error(planned, centre)))
-    try:  # the shot's composition references (studykit.framing)
-        from studykit.framing import reference
-
-        rule = str(plan.stats.get("composition_rule", "thirds"))
-        targets = reference.target_spline(shot)(planned.theta)[:, 0:3]
-        desired = reference.direction_spline(shot, rule)(planned.theta)
-        desired = desired / np.linalg.norm(desired, axis=1, keepdims=True)
-        for name, poses in (("flown", flown), ("planned", planned)):
-            pv = geometry.world_to_view(targets, poses.position, np.asarray(poses.camera_yaw), np.asarray(poses.camera_pitch))
-            err = np.degrees(geometry.angle_between(pv, desired))
-            out[f"framing_error_{name}_median_deg"] = float(np.median(err))
-    except Exception:  # noqa: BLE001 - optional part; the other numbers stand without it
-        pass
-    return out
+def _hold_numbers(history, t0: float, seconds: float = HOLD_S) -> dict[str, float]:
+    w = history[(history["t_vehicle_s"] >= t0) & (history["t_vehicle_s"] <= t0 + seconds)]
+    if len(w) < 2 or w["t_vehicle_s"].iloc[-1] - w["t_vehicle_s"].iloc[0] < seconds - 0.2:
+        return {"hold_altitude_m": float("nan"), "hold_position_m": float("nan"), "hold_s": 0.0}
+    ned = w[["north_m", "east_m", "down_m"]].to_numpy()
+    return {
+        "hold_altitude_m": float(np.max(np.abs(ned[:, 2] - ned[0, 2]))),
+        "hold_position_m": float(np.max(np.hypot(ned[:, 0] - ned[0, 0], ned[:, 1] - ned[0, 1]))),
+        "hold_s": float(w["t_vehicle_s"].iloc[-1] - w["t_vehicle_s"].iloc[0]),
+    }
 
 
-def _row(name, plan, result, comparison, receipts, wall, *, speedup, yaw_ff, wind, gusts, gps) -> dict:
-    rate = result.log.meta["rate_hz"]
-    sent = result.log.setpoint_periods()
-    row = {
-        "case": name, "plan": plan.method, "plan_s": round(plan.end_time, 2), "speedup": speedup,
-        "type_mask": result.log.meta["type_mask"], "wind_m_s": wind, "gust_std_m_s": gusts, "gps_noise_m": gps,
-        "wall_s": round(wall, 1), "setpoints": len(sent) + 1, "skipped": result.log.meta["skipped_setpoints"],
-    }  # fmt: skip
-    if speedup == 1.0:
-        row["jitter_sent_p95_ms"], row["jitter_sent_max_ms"] = _jitter_ms(sent, 1.0 / rate)
-        plan_rx = receipts[-len(sent) - 1 - int(rate * 1.0) : -int(rate * 1.0)] if len(receipts) > len(sent) else receipts
-        rx_periods = np.diff(plan_rx[:, 1])
-        row["jitter_received_p95_ms"], _ = _jitter_ms(rx_periods, 1.0 / rate)
-    for q in ("position_m", "yaw_deg", "gimbal_pitch_deg", "camera_angle_deg"):
-        row[f"{q.rsplit('_', 1)[0]}_rms_{q.rsplit('_', 1)[1]}"] = comparison.value(q)
-    row["position_max_m"] = comparison.value("position_m", "max")
-    row.update(_framing(comparison, plan))
-    return row
+def _vehicle_envelope():
+    """The simulated vehicle's limits, read over MAVLink as from any autopilot."""
+    from studykit.flight import Link
+    from studykit.flight.params import read_envelope
+    from studykit.flight.sim import SimVehicle
+
+    with SimVehicle("udpin:127.0.0.1:0", estimate_delay_s=0.5) as sim, Link(f"udpout:127.0.0.1:{sim.address[1]}") as link:
+        return read_envelope(link)
 
 
-def _planner_plans(n: int):
-    try:
-        from studykit.planner import plan as plan_shot
-    except ImportError:
-        return []
+def _plans(envelope, n: int):
+    from studykit.flight.retime import retime
+    from studykit.planner import plan as plan_shot
     from studykit.shot import Shot
 
     files = sorted((Path.cwd() / "data" / "benchmarks").glob("bench-*.json"))[:n]
     out = []
     for f in files:
         shot = Shot.from_dict(json.loads(f.read_text()))
+        t0 = time.process_time()
         try:
-            out.append((f.stem, plan_shot(shot, "ours")))
+            planned = plan_shot(dataclasses.replace(shot, limits=envelope.limits), "ours")
         except Exception as exc:  # noqa: BLE001 - report and go on with the rest
             print(f"planner failed on {f.name}: {exc}")
+            continue
+        fitted = retime(planned, envelope=envelope)
+        out.append((f.stem, fitted, time.process_time() - t0, fitted.stats.get("retimed", "")))
     return out
+
+
+def _fly(name, plan, *, speedup=SPEEDUP, yaw_ff=False, hold=True, **sim_kw) -> dict:
+    from studykit.flight import compare, replay
+    from studykit.flight.sim import SimProcess
+
+    home, fence = _home_and_fence(plan)
+    load = os.getloadavg()[0]
+    cpu0, t0 = _cpu(), time.monotonic()
+    sim = SimProcess(speedup=speedup, estimate_delay_s=2.0, **sim_kw)
+    try:
+        result = replay(plan, sim.connect, yaw_rate_feedforward=yaw_ff, hold_s=1.0, home=home, fence=fence)
+        end_vehicle_s = None
+        if result.ok and hold:
+            rows = result.log.rows("position")
+            end_vehicle_s = float(rows["t_vehicle_s"].iloc[-1])
+            time.sleep((HOLD_S + 1.0) / speedup)
+    finally:
+        receipts = sim.stop()
+    wall = time.monotonic() - t0
+    row = {"case": name, "plan_s": round(plan.end_time, 2), "speedup": speedup, "type_mask": result.log.meta["type_mask"],
+           "status": result.status, "reason": result.reason, "hold_mode": result.hold_mode,
+           "skipped": result.log.meta["skipped_setpoints"]}  # fmt: skip
+    if result.ok:
+        c = compare(result.log, plan)
+        row.update(position_rms_m=c.value("position_m"), position_max_m=c.value("position_m", "max"),
+                   camera_angle_rms_deg=c.value("camera_angle_deg"), yaw_rms_deg=c.value("yaw_deg"),
+                   gimbal_pitch_rms_deg=c.value("gimbal_pitch_deg"),
+                   reported_vs_achieved_pitch_rms_deg=float(np.degrees(np.sqrt(np.nanmean(
+                       (c.samples["reported_gimbal_pitch_rad"] - c.samples["gimbal_pitch_rad"]) ** 2)))))  # fmt: skip
+        if end_vehicle_s is not None and sim.history is not None:
+            row.update(_hold_numbers(sim.history, end_vehicle_s))
+    if speedup == 1.0:
+        sent = result.log.setpoint_periods()
+        nominal = 1.0 / result.log.meta["rate_hz"]
+        row["jitter_sent_p95_ms"] = float(np.percentile(np.abs(sent - nominal) * 1e3, 95))
+        rx = np.diff(receipts[:, 1]) if len(receipts) > 2 else np.array([nominal])
+        rx = rx[rx < 5 * nominal]
+        row["jitter_received_p95_ms"] = float(np.percentile(np.abs(rx - nominal) * 1e3, 95))
+    row.update(wall_s=round(wall, 1), cpu_s=round(_cpu() - cpu0, 1), load_1min=round(load, 2))
+    return row
+
+
+def _abort_paths(plan) -> list[dict]:
+    """Each abort path on the in-process simulator (it has to be poked), with the hold after."""
+    from studykit.flight import Link, replay
+    from studykit.flight.sim import SimVehicle
+
+    home, fence = _home_and_fence(plan)
+    start = 0.3 * plan.end_time
+    rows = []
+
+    def ctrl_c(sim, link):
+        def tick(t):
+            if t.phase == "plan" and t.plan_t >= start:
+                raise KeyboardInterrupt
+        return tick
+
+    def link_loss(sim, link):
+        done = []
+
+        def tick(t):
+            if t.phase == "plan" and t.plan_t >= start and not done:
+                done.append(1)
+                sim.cut_link(12.0)
+        return tick
+
+    def autopilot_freeze(sim, link):
+        done = []
+
+        def tick(t):
+            if t.phase == "plan" and t.plan_t >= start and not done:
+                done.append(1)
+                sim.freeze(10.0)
+        return tick
+
+    def companion_freeze(sim, link):
+        done = []
+
+        def tick(t):
+            if t.phase == "plan" and t.plan_t >= start and not done:
+                done.append(1)
+                with link._send_lock:
+                    time.sleep(12.0 / SPEEDUP)
+        return tick
+
+    cases = [("Ctrl-C", ctrl_c, {}, {}), ("link loss 12 s", link_loss, {}, {}),
+             ("autopilot freeze 10 s", autopilot_freeze, {}, {}), ("companion freeze 12 s", companion_freeze, {}, {}),
+             ("tracking error", None, {"params": {"WPNAV_SPEED": 200.0}}, {"read_limits": False, "max_tracking_error_m": 1.0})]  # fmt: skip
+    for name, make_tick, sim_kw, replay_kw in cases:
+        load = os.getloadavg()[0]
+        cpu0, t0 = _cpu(), time.monotonic()
+        with SimVehicle("udpin:127.0.0.1:0", speedup=SPEEDUP, estimate_delay_s=1.0, **sim_kw) as sim:
+            with Link(f"udpout:127.0.0.1:{sim.address[1]}") as link:
+                tick = make_tick(sim, link) if make_tick else None
+                result = replay(plan, link, on_tick=tick, home=home, fence=fence, **replay_kw)
+                t_hold = sim.sim_time
+                time.sleep((HOLD_S + 1.0) / SPEEDUP)
+                row = {"case": f"abort: {name}", "plan_s": round(plan.end_time, 2), "speedup": SPEEDUP,
+                       "status": result.status, "reason": result.reason, "hold_mode": result.hold_mode}  # fmt: skip
+                row.update(_hold_numbers(sim.history(), t_hold))
+        row.update(wall_s=round(time.monotonic() - t0, 1), cpu_s=round(_cpu() - cpu0, 1), load_1min=round(load, 2))
+        rows.append(row)
+        print(f"  {row['case']}: {row['reason'][:70]} -> {row['hold_mode']}; hold {row['hold_altitude_m']:.2f} m / "
+              f"{row['hold_position_m']:.2f} m", flush=True)  # fmt: skip
+    return rows
 
 
 def main(argv=None) -> int:
@@ -147,35 +209,43 @@ def main(argv=None) -> int:
     from studykit.flight.synthetic import orbit_trajectory
 
     parser = argparse.ArgumentParser(prog="python -m benchmarks flight", description=__doc__)
-    parser.add_argument("--quick", action="store_true", help="no real-time run (all at 4x)")
-    parser.add_argument("--shots", type=int, default=2, help="planner benchmark shots to fly (0: none)")
+    parser.add_argument("--quick", action="store_true", help="3 shots, no real-time run")
+    parser.add_argument("--shots", type=int, default=None, help="benchmark shots to fly (default: all)")
+    parser.add_argument("--feedforward-shots", type=int, default=3, help="shots also flown with yaw-rate feed-forward")
     args, _ = parser.parse_known_args(argv)
-    orbit = orbit_trajectory(duration_s=60.0, radius_m=15.0, altitude_m=10.0, arc_deg=300.0)
-    fast = 4.0
-    cases = [
-        ("orbit real time", orbit, 1.0 if not args.quick else fast, False, 0.0, 0.0, 0.0),
-        ("orbit yaw-rate ff", orbit, fast, True, 0.0, 0.0, 0.0),
-        ("orbit wind 5 m/s + gusts 2", orbit, fast, True, 5.0, 2.0, 0.0),
-        ("orbit wind 10 m/s + gusts 4", orbit, fast, True, 10.0, 4.0, 0.0),
-        ("orbit wind 5 + gusts 2 + GPS 0.5 m", orbit, fast, True, 5.0, 2.0, 0.5),
-    ]
-    for name, tr in _planner_plans(args.shots):
-        cases.append((f"{name} (planner)", tr, fast, False, 0.0, 0.0, 0.0))
-        cases.append((f"{name} (planner) yaw-rate ff", tr, fast, True, 0.0, 0.0, 0.0))
-        cases.append((f"{name} (planner) wind 5 + gusts 2", tr, fast, True, 5.0, 2.0, 0.0))
+    n = args.shots if args.shots is not None else (3 if args.quick else 1000)
+    envelope = _vehicle_envelope()
+    print("vehicle limits: " + "; ".join(f"{k} <- {v}" for k, v in sorted(envelope.sources.items())), flush=True)
     rows = []
-    for name, tr, speedup, yaw_ff, wind, gusts, gps in cases:
-        print(f"flying: {name} ({tr.end_time:.0f} s plan at {speedup:g}x)", flush=True)
-        result, comparison, receipts, wall = _fly(
-            tr, speedup=speedup, yaw_ff=yaw_ff, wind_ned_m_s=(wind * 0.8, wind * 0.6, 0.0), gust_std_m_s=gusts,
-            gps_noise_m=gps, seed=7,
-        )  # fmt: skip
-        rows.append(_row(name, tr, result, comparison, receipts, wall, speedup=speedup, yaw_ff=yaw_ff,
-                         wind=wind, gusts=gusts, gps=gps))  # fmt: skip
+    if not args.quick:
+        orbit = orbit_trajectory(duration_s=60.0, radius_m=15.0, altitude_m=10.0, arc_deg=300.0)
+        print("flying: orbit in real time (jitter)", flush=True)
+        rows.append(_fly("orbit real time", orbit, speedup=1.0, hold=False))
+    plans = _plans(envelope, n)
+    for k, (name, plan, plan_cpu, retimed) in enumerate(plans):
+        print(f"flying: {name} ({plan.end_time:.0f} s plan{'; ' + retimed if retimed else ''})", flush=True)
+        row = _fly(name, plan)
+        row.update(plan_cpu_s=round(plan_cpu, 2), retimed=retimed)
+        rows.append(row)
+        if k < args.feedforward_shots:
+            row = _fly(f"{name} yaw-rate ff", plan, yaw_ff=True, hold=False)
+            rows.append(row)
+    if plans:
+        print(f"abort paths on {plans[0][0]}", flush=True)
+        rows += _abort_paths(plans[0][1])
     df = pd.DataFrame(rows)
     path = write_csv(df, "flight")
-    with pd.option_context("display.width", 200, "display.max_columns", 40, "display.float_format", "{:.3f}".format):
-        print(df.drop(columns=["plan"]).to_string(index=False))
+    with pd.option_context("display.width", 250, "display.max_columns", 40, "display.max_colwidth", 40,
+                           "display.float_format", "{:.3f}".format):  # fmt: skip
+        print(df.drop(columns=["reason"]).to_string(index=False))
+    shots = df[~df["case"].str.startswith("abort") & ~df["case"].str.contains("ff|orbit")]
+    for _, r in df[df["status"] != "completed"].iterrows():
+        print(f"  {r['case']}: {r['status']} - {r['reason']}")
+    if len(shots) and "position_rms_m" in shots:
+        done = shots["status"].eq("completed")
+        print(f"shots completed: {int(done.sum())}/{len(shots)}; position RMS max {shots['position_rms_m'].max():.3f} m; "
+              f"camera angle RMS max {shots['camera_angle_rms_deg'].max():.3f} deg; end hold worst "
+              f"{shots['hold_altitude_m'].max():.3f} m alt / {shots['hold_position_m'].max():.3f} m pos")  # fmt: skip
     print(f"targets: {_TARGETS}")
     print(f"wrote {path}")
     return 0

@@ -245,6 +245,9 @@ class Comparison:
         ax2 = ax.twinx()
         ax2.plot(s["plan_t_s"], s["camera_angle_error_deg"], color="C3", label="camera angle error (°)")
         ax2.set_ylabel("camera angle error (°)")
+        # One legend for the two axes' lines.
+        lines = ax.get_lines() + ax2.get_lines()
+        ax.legend(lines, [ln.get_label() for ln in lines], fontsize="small")
         ax.set_title(
             f"RMS {self.value('position_m'):.2f} m, camera {self.value('camera_angle_deg'):.2f}°"
         )
