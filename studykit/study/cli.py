@@ -8,7 +8,6 @@ tests use to start the server as a separate process.
 from __future__ import annotations
 
 import argparse
-import gc
 import sys
 from pathlib import Path
 
@@ -36,33 +35,14 @@ def _build(args: argparse.Namespace) -> int:
 
 
 def _serve(args: argparse.Namespace) -> int:
-    import uvicorn
-
-    from .web import app_from_files
+    from .web.serve import serve
 
     db = Path(args.db) if args.db else Path(args.definition).with_suffix(".sqlite")
-    app = app_from_files(args.definition, db, synchronous=args.synchronous)
-    # Everything loaded so far lives as long as the server: keep it out of the cyclic GC's
-    # generations so that collections under load stay short (a server-process-wide setting,
-    # hence here and not in create_app).
-    gc.collect()
-    gc.freeze()
     print(f"serving {args.definition} on http://{args.host}:{args.port}{args.root_path} (answers in {db})", flush=True)
-    uvicorn.run(
-        app,
-        host=args.host,
-        port=args.port,
-        root_path=args.root_path,
-        proxy_headers=args.proxy_headers,
-        forwarded_allow_ips=args.forwarded_allow_ips,
-        log_level=args.log_level,
-        access_log=args.access_log,
-        timeout_keep_alive=30,
-        backlog=2048,
-        # No WebSocket routes: do not import a WebSocket library at start-up (restart time).
-        ws="none",
-    )
-    return 0
+    return serve(args.definition, db, host=args.host, port=args.port, root_path=args.root_path,
+                 proxy_headers=args.proxy_headers, forwarded_allow_ips=args.forwarded_allow_ips,
+                 synchronous=args.synchronous, log_level=args.log_level, access_log=args.access_log,
+                 supervise=args.supervise)
 
 
 def _export(args: argparse.Namespace) -> int:
@@ -104,6 +84,9 @@ def register(subparsers) -> argparse.ArgumentParser:
     serve.add_argument("--log-level", default="info", choices=["critical", "error", "warning", "info", "debug"])
     serve.add_argument("--access-log", action=argparse.BooleanOptionalAction, default=False,
                        help="log every request (off by default: URLs contain participant tokens)")
+    serve.add_argument("--supervise", action=argparse.BooleanOptionalAction, default=True,
+                       help="serve from a worker process that a supervisor re-forks at once when it dies "
+                            "(default; --no-supervise: one process)")
     serve.set_defaults(func=_serve)
 
     export = sub.add_parser("export", help="write the long-format response CSV the analysis reads")

@@ -46,7 +46,7 @@ def test_sigkill_mid_load_loses_no_acknowledged_answer(study, tmp_path):
         server.kill()
         acked_before_kill = list(result.acked)
         # Every answer acknowledged before the crash is on disk, before any restart.
-        assert verify(db, LoadResult(participants=[], acked=acked_before_kill))["lost"] == 0
+        assert verify(db, LoadResult(participants=[], acked=acked_before_kill), study)["lost"] == 0
         mid_way = {t for t, *_ in acked_before_kill}
         server.start()
         thread.join(100)
@@ -55,7 +55,7 @@ def test_sigkill_mid_load_loses_no_acknowledged_answer(study, tmp_path):
     assert not errors, errors
     assert 0 < len(acked_before_kill) < N_PARTICIPANTS * N_ITEMS
     assert result.transport_retries > 0  # the kill really interrupted participants
-    checks = verify(db, result)
+    checks = verify(db, result, study)
     assert checks["lost"] == 0 and checks["duplicated"] == 0
     # Everyone, including those interrupted mid-way, finished on the restarted server.
     assert checks["complete_participants"] == len(result.participants) == N_PARTICIPANTS
@@ -82,5 +82,31 @@ def test_participant_continues_after_restart_from_the_same_link(study, tmp_path)
             assert r.status_code == 200 and "Video pair 2 of" in r.text
             state = client.get(f"/api/p/{token}").json()
             assert [it["answer"] for it in state["items"] if it["id"] == first_item] == [4]
+    finally:
+        server.stop()
+
+
+@pytest.mark.timeout(60)
+def test_a_killed_worker_is_reforked_and_a_killed_supervisor_takes_its_worker_along(study, tmp_path):
+    import os
+
+    server = ServerProcess(study, tmp_path / "responses.sqlite", free_port()).start()
+    try:
+        with httpx.Client(base_url=server.url) as client:
+            token = client.post("/api/participants", json={"consent": True, "age": 30, "gender": "male",
+                                                           "experience": "none"}).json()["token"]
+        first = server.kill_worker()
+        server.wait_healthy(not_pid=first)
+        second = server.worker_pid()
+        assert second != first
+        with httpx.Client(base_url=server.url) as client:  # same database, same participant
+            assert client.get(f"/api/p/{token}").status_code == 200
+        server.kill()  # the supervisor: PR_SET_PDEATHSIG takes the worker with it
+        deadline = time.monotonic() + 10
+        while os.path.exists(f"/proc/{second}") and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert not os.path.exists(f"/proc/{second}") or "zombie" in open(f"/proc/{second}/status").read().lower()
+        server.start()  # the port is free again: nothing kept it
+        assert httpx.get(server.url + "/healthz").status_code == 200
     finally:
         server.stop()

@@ -33,8 +33,8 @@ from .admin import ADMIN_TOKEN_ENV, check_admin_token
 from .media import MediaFiles, media_names
 from .survey import SignupLimit, Survey
 
-__all__ = ["ASSETS_ENV", "DEFAULT_SIGNUP_LIMIT", "DEFAULT_MAX_PARTICIPANTS", "assets_dir", "create_app",
-           "app_from_files"]
+__all__ = ["ASSETS_ENV", "DEFAULT_SIGNUP_LIMIT", "DEFAULT_MAX_PARTICIPANTS", "assets_dir", "templates_env",
+           "create_app", "app_from_files"]
 
 ASSETS_ENV = "STUDYKIT_SURVEY_ASSETS"
 #: (sign-ups per second on average, sign-ups at once): 18,000 an hour, far above any real
@@ -57,6 +57,22 @@ def assets_dir() -> Path:
     return folder
 
 
+def templates_env(assets: str | os.PathLike[str] | None = None, compile_all: bool = False):
+    """The Jinja2 environment of the survey pages (autoescaping on for every template);
+    ``compile_all`` compiles every template now instead of on first use."""
+    from jinja2 import Environment, FileSystemLoader, select_autoescape
+
+    folder = Path(assets) if assets is not None else assets_dir()
+    env = Environment(
+        loader=FileSystemLoader(folder / "templates"),
+        autoescape=select_autoescape(enabled_extensions=("html",), default_for_string=True, default=True),
+    )
+    if compile_all:
+        for name in env.list_templates(extensions=["html"]):
+            env.get_template(name)
+    return env
+
+
 def create_app(
     definition: StudyDefinition,
     db_path: str | os.PathLike[str],
@@ -67,6 +83,7 @@ def create_app(
     synchronous: str = "FULL",
     signup_limit: tuple[float, int] | None = DEFAULT_SIGNUP_LIMIT,
     max_participants: int | None = DEFAULT_MAX_PARTICIPANTS,
+    templates=None,
 ):
     """The ASGI app serving ``definition`` with answers in the SQLite file ``db_path``.
 
@@ -76,12 +93,12 @@ def create_app(
     ``synchronous`` is SQLite's durability level. ``signup_limit`` is ``(rate per s,
     burst)`` of new participants over all clients (None: unlimited; simulations that
     create thousands of participants in-process pass None), ``max_participants`` the
-    most a database takes (None: no cap).
+    most a database takes (None: no cap). ``templates`` is a prepared Jinja2 environment
+    (:func:`templates_env`; the server's supervisor prepares one for all its workers).
     """
     from fastapi import FastAPI, Request
     from fastapi.exceptions import RequestValidationError
     from fastapi.staticfiles import StaticFiles
-    from jinja2 import Environment, FileSystemLoader, select_autoescape
     from starlette.exceptions import HTTPException as StarletteHTTPException
 
     from . import admin, api, pages
@@ -96,10 +113,7 @@ def create_app(
     limiter = SignupLimit(*signup_limit) if signup_limit is not None else None
     store = ResponseStore(db_path, definition.digest, synchronous=synchronous)
     survey = Survey(definition, store, max_participants=max_participants, signup_limit=limiter)
-    env = Environment(
-        loader=FileSystemLoader(folder / "templates"),
-        autoescape=select_autoescape(enabled_extensions=("html",), default_for_string=True, default=True),
-    )
+    env = templates if templates is not None else templates_env(folder)
     ctx = WebContext(definition=definition, store=store, survey=survey, templates=env,
                      media_url={path: f"/media/{name}" for name, path in names.items()}, admin_token=admin_token)
 
