@@ -67,7 +67,8 @@ class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescription
         if "default" in help_text.lower():
             return help_text
         if isinstance(action.default, (list, tuple)):
-            return help_text + f" (default: {' '.join(map(str, action.default))})"
+            sep = "x" if "resolution" in action.dest else " "  # WIDTHxHEIGHT, as the flag is typed
+            return help_text + f" (default: {sep.join(map(str, action.default))})"
         return help_text + " (default: %(default)s)"
 
 
@@ -115,12 +116,23 @@ class Parser(argparse.ArgumentParser):
 
 # --------------------------------------------------------------------------- flag names in errors
 
+#: Whole phrases of library advice and what the user types instead (checked first).
+PHRASES: tuple[tuple[str, str], ...] = (
+    ("origin=GeoOrigin(lat_deg, lon_deg, alt_m)", "--origin LAT_DEG,LON_DEG[,ALT_M]"),
+    ("origin=(lat_deg, lon_deg, alt_m)", "--origin LAT_DEG,LON_DEG[,ALT_M]"),
+    ("pitch='clamp'", "--clamp-pitch"),
+    ("duplicates='drop'", "--drop-duplicates"),
+    ("gimbal=False", "--no-gimbal"),
+    ("format=...", "--format NAME (see `studykit io formats`)"),
+)
+
 #: Library argument names → the flag the CLI takes for them, per command (``*`` = every command).
 FLAG_NAMES: dict[str, dict[str, str]] = {
     "*": {"method": "--method", "format": "--format", "scene": "--scene", "origin": "--origin",
-          "resolution": "--resolution", "fps": "--fps", "out": "--out"},
+          "resolution": "--resolution", "fps": "--fps", "out": "--out", "extent": "--extent",
+          "boxes": "--boxes", "assign": "--assign"},
     "plan": {"N": "--stages", "solver": "--solver", "export": "--export"},
-    "flight": {"radius_m": "--fence-radius", "Geofence": "the fence", "connection": "--connect"},
+    "flight": {"radius_m": "--fence-radius", "connection": "--connect"},
     "batch": {"N": "--N", "rule": "--rule", "methods": "--methods", "workers": "--workers"},
 }
 
@@ -128,10 +140,10 @@ FLAG_NAMES: dict[str, dict[str, str]] = {
 def cli_message(message: str, command: str | None) -> str:
     """``message`` with Python keyword syntax (``method='ang'``, ``format=...``) turned into the
     command's flags (``--method ang``), so that the fix it suggests can be typed as is."""
+    for phrase, typed in PHRASES:
+        message = message.replace(phrase, typed)
     names = {**FLAG_NAMES["*"], **FLAG_NAMES.get(command or "", {})}
     for name, flag in names.items():
-        if not flag.startswith("--"):
-            continue
         # name='value' / name="value" / name=value  →  --flag value
         message = re.sub(rf"(?<![\w.-]){re.escape(name)}=(['\"]?)([^'\",)\s]+)\1", rf"{flag} \2", message)
         # a bare `name=` (e.g. "pass origin=") → the flag

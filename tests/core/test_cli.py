@@ -54,6 +54,9 @@ def test_library_argument_names_become_flags():
     assert "method=" not in out and "origin=" not in out
     assert cli.cli_message("Geofence(radius_m=150.0) is too small", "flight") == "Geofence(--fence-radius 150.0) is too small"
     assert cli.cli_message("nothing to change", "plan") == "nothing to change"
+    # whole phrases of advice from studykit.io and studykit.flight
+    assert cli.cli_message("pass origin=GeoOrigin(lat_deg, lon_deg, alt_m)", "io") == "pass --origin LAT_DEG,LON_DEG[,ALT_M]"
+    assert cli.cli_message("pass pitch='clamp' to clamp it", "io") == "pass --clamp-pitch to clamp it"
 
 
 def test_a_missing_optional_dependency_names_the_install_line(monkeypatch, tmp_path, capsys):
