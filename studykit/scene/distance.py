@@ -308,9 +308,7 @@ def distance_grid(scene: Scene, lo, hi, resolution_m: float = 2.0, *, cache_dir:
         path = Path(cache_dir) / f"esdf-{name}.npz"
     grid = _load(path, fp) if path is not None and path.is_file() else None
     if grid is None:
-        axes = [origin[i] + res * np.arange(shape[i]) for i in range(3)]
-        pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-        values = signed_distance(scene, pts).reshape(tuple(shape))
+        values = _grid_values(scene, origin, res, tuple(int(n) for n in shape))
         grid = DistanceGrid(origin=origin, spacing_m=res, values=values, fingerprint=fp)
         if path is not None:
             _save(path, grid)
@@ -319,6 +317,31 @@ def distance_grid(scene: Scene, lo, hi, resolution_m: float = 2.0, *, cache_dir:
         while len(_grids) > _GRID_CACHE_SIZE:
             _grids.popitem(last=False)
     return grid
+
+
+def _deepest_inside_m(scene: Scene) -> float:
+    """An upper bound (m) of how far inside a non-terrain object a point can be from its
+    surface: half the smallest side of the largest object's bounding box, plus 1 m."""
+    ids = [o.id for o in scene.objects if o.kind not in TERRAIN_KINDS and np.any(scene.triangle_object == o.id)]
+    if not ids:
+        return 0.0
+    return 1.0 + max(float(np.min(np.subtract(*scene.bounding_box(i)[::-1]))) / 2.0 for i in ids)
+
+
+def _grid_values(scene: Scene, origin: np.ndarray, res: float, shape: tuple[int, int, int]) -> np.ndarray:
+    """Signed distances on the grid. The same sign test as :func:`inside`, done cheaply: the
+    terrain height once per grid column, the ray vote only where a point is near enough to a
+    surface to be inside an object at all."""
+    axes = [origin[i] + res * np.arange(shape[i]) for i in range(3)]
+    pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    d = distance(scene, pts).reshape(shape)
+    gx, gz = np.meshgrid(axes[0], axes[2], indexing="ij")
+    ground = np.asarray(scene.ground_height(gx, gz), dtype=float).reshape(shape[0], 1, shape[2])
+    inside_ = np.isfinite(ground) & (axes[1][None, :, None] < ground)
+    near = (d < _deepest_inside_m(scene)) & ~inside_
+    if near.any():
+        inside_[near] = inside(scene, pts.reshape(shape + (3,))[near])
+    return np.where(inside_, -d, d)
 
 
 def _save(path: Path, grid: DistanceGrid) -> None:
