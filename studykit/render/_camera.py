@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 from collections.abc import Callable, Sequence
 from typing import Any
 
-import numexpr as ne
 import numpy as np
 
 from .. import geometry
@@ -76,55 +74,40 @@ class Camera:
     def ray_buffer(self, supersample: int = 1) -> np.ndarray:
         """(h*s * w*s, 6) float32 rays ``[origin, unit direction]`` through the pixels (and
         ``s`` x ``s`` sub-pixel centres), row-major from the top-left."""
-        return self.rays_and_directions(supersample)[0]
+        rays = np.empty((self.width * supersample * self.height * supersample, 6), np.float32)
+        self._fill_rays(supersample, rays, fill_origin=True)
+        return rays
 
     def rays_and_directions(self, supersample: int = 1):
         """:meth:`ray_buffer` and its three direction columns as contiguous arrays."""
-        n = self.width * supersample * self.height * supersample
-        rays = np.empty((n, 6), np.float32)
-        dirs = tuple(np.empty(n, np.float32) for _ in range(3))
-        self._fill_rays(supersample, rays, dirs, fill_origin=True)
-        return rays, dirs
+        rays = np.empty((self.width * supersample * self.height * supersample, 6), np.float32)
+        self._fill_rays(supersample, rays, fill_origin=True)
+        return rays, tuple(np.ascontiguousarray(rays[:, 3 + k]) for k in range(3))
 
-    def _fill_rays(self, supersample: int, rays: np.ndarray, dirs, fill_origin: bool) -> None:
-        """Write the rays into ``rays`` (N, 6) and their directions into ``dirs`` (three
-        (N,) arrays); ``fill_origin`` False keeps origin columns that already hold the position."""
+    def axes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """World unit vectors (3,) of the camera's forward, up and right axes."""
+        return (geometry.forward(self.yaw, self.pitch), geometry.up(self.yaw, self.pitch),
+                geometry.right(self.yaw, self.pitch))
+
+    def _fill_rays(self, supersample: int, rays: np.ndarray, fill_origin: bool) -> None:
+        """Write the rays into ``rays`` (N, 6) in one compiled pass; ``fill_origin`` False
+        keeps origin columns that already hold the position."""
         w, h = self.width * supersample, self.height * supersample
-        c0, c1, c2 = _view_directions(w, h, self.fov_y)
-        R = geometry.view_rotation(self.yaw, self.pitch)
-        if fill_origin:
-            rays[:, :3] = self.position
-        # d_world = d_view @ R, one fused column at a time (NumPy's (N, 3) @ (3, 3) matmul
-        # does not go to BLAS for so small an inner dimension and is far slower)
-        for k in range(3):
-            r0, r1, r2 = (np.float32(R[j, k]) for j in range(3))
-            ne.evaluate("c0 * r0 + c1 * r1 + c2 * r2", out=dirs[k])
-            rays[:, 3 + k] = dirs[k]
+        f, up, right = self.axes()
+        ty = math.tan(self.fov_y / 2.0)
+        _kernels.camera_rays(w, h, self.position, f, up, right, (w / h) * ty, ty, fill_origin, rays)
 
     def _scratch_rays(self, supersample: int):
-        """:meth:`rays_and_directions` in this thread's buffers reused from frame to frame
-        (the renderer's own use: the arrays are overwritten by the next frame)."""
+        """:meth:`ray_buffer` in this thread's buffer reused from frame to frame (the
+        renderer's own use: the array is overwritten by the next frame)."""
         n = self.width * supersample * self.height * supersample
         rays, fresh = _scratch("camera_rays", (n, 6), tag=tuple(self.position.tolist()))
-        dirs = tuple(_scratch(f"camera_direction_{k}", (n,))[0] for k in range(3))
-        self._fill_rays(supersample, rays, dirs, fill_origin=fresh)
-        return rays, dirs
+        self._fill_rays(supersample, rays, fill_origin=fresh)
+        return rays
 
     def project(self, points) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Screen ``(u, v, depth)`` of world points (..., 3)."""
         return geometry.project_world(points, self.position, self.yaw, self.pitch, self.fov_y, self.aspect)
-
-
-@functools.lru_cache(maxsize=8)
-def _view_directions(width: int, height: int, fov_y: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    # geometry.pixel_rays at the identity pose gives the view-frame directions; a frame then
-    # only needs to turn them by its view rotation.
-    _, d = geometry.pixel_rays(np.zeros(3), 0.0, 0.0, fov_y, width, height)
-    d = d.reshape(-1, 3)
-    cols = tuple(np.ascontiguousarray(d[:, j], dtype=np.float32) for j in range(3))
-    for c in cols:
-        c.setflags(write=False)
-    return cols
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -182,17 +165,17 @@ def render_camera(
     look = look or Look()
     w, h = camera.width, camera.height
     if k == 1:
-        rays, _ = camera._scratch_rays(1)
+        rays = camera._scratch_rays(1)
         tr = trace(scene, rays, look, shadows, camera.fov_y / h, haze, width=w)
         return tr.rgb.reshape(h, w, 3), tr.ids.reshape(h, w)
     if k > 1:
-        rays, _ = camera._scratch_rays(k)
+        rays = camera._scratch_rays(k)
         tr = trace(scene, rays, look, shadows, camera.fov_y / (h * k), haze, linear=True, width=w * k)
         lin = tr.linear.reshape(h, k, w, k, 3).mean(axis=(1, 3), dtype=np.float32).reshape(-1, 3)
         out = np.empty((h * w, 3), np.uint8)
         _kernels.encode(np.ascontiguousarray(lin), out)
         return out.reshape(h, w, 3), tr.ids.reshape(h, k, w, k)[:, k // 2, :, k // 2]
-    rays, _ = camera._scratch_rays(1)
+    rays = camera._scratch_rays(1)
     pixel_angle = camera.fov_y / h
     tr = trace(scene, rays, look, shadows, pixel_angle, haze, linear=True, width=w)
     pixels = np.empty(h * w, np.int64)
@@ -200,9 +183,7 @@ def render_camera(
     if m:
         pixels = pixels[:m]
         sub = np.empty((m * len(ADAPTIVE_OFFSETS), 6), np.float32)
-        f = geometry.forward(camera.yaw, camera.pitch)
-        up = geometry.up(camera.yaw, camera.pitch)
-        right = geometry.right(camera.yaw, camera.pitch)
+        f, up, right = camera.axes()
         ty = math.tan(camera.fov_y / 2.0)
         _kernels.subsample_rays(pixels, w, h, ADAPTIVE_OFFSETS, camera.position, f, up, right, camera.aspect * ty,
                                 ty, sub)

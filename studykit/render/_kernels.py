@@ -47,6 +47,7 @@ __all__ = [
     "shade",
     "encode",
     "find_edges",
+    "camera_rays",
     "subsample_rays",
     "resolve_samples",
 ]
@@ -472,6 +473,28 @@ try:
                 out_pixels[k] = i
                 k += 1
         return k
+
+    @_pjit
+    def camera_rays(w, h, origin, f, up, right, tx, ty, fill_origin, out):
+        """Rays (w * h, 6) through the pixel centres of a w x h image, row-major from the top
+        left (:func:`studykit.geometry.pixel_rays`, in float64 and stored as float32);
+        ``fill_origin`` False keeps origin columns that already hold ``origin``."""
+        for row in numba.prange(h):
+            v = (1.0 - 2.0 * (row + 0.5) / h) * ty
+            for col in range(w):
+                u = (2.0 * (col + 0.5) / w - 1.0) * tx
+                d0 = f[0] + v * up[0] + u * right[0]
+                d1 = f[1] + v * up[1] + u * right[1]
+                d2 = f[2] + v * up[2] + u * right[2]
+                inv = 1.0 / math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+                j = row * w + col
+                if fill_origin:
+                    out[j, 0] = origin[0]
+                    out[j, 1] = origin[1]
+                    out[j, 2] = origin[2]
+                out[j, 3] = d0 * inv
+                out[j, 4] = d1 * inv
+                out[j, 5] = d2 * inv
 
     @_jit
     def subsample_rays(pixels, w, h, offsets, origin, f, up, right, tx, ty, out):

@@ -210,7 +210,7 @@ def _shadows(scene: Scene, tab: _Tables, rays, t, prim, normals, sun, bias_m: fl
     """Fill ``lit`` (N,) with 1 where the sun reaches the hit point, else 0."""
     n = len(t)
     buf, _ = _scratch("shadow_rays" + scratch, (n, 6))
-    index, _ = _scratch("shadow_index" + scratch, (n,), dtype=np.int64)
+    index, _ = _scratch("shadow_index" + scratch, (n,), dtype=np.int32)
     # tnear keeps a shadow ray from hitting its own surface; tfar ends it where it rises
     # above the scene's top (fewer BVH nodes to visit)
     tfar = tab.height_m / float(sun[1]) + 1.0 if sun[1] > 1e-3 else math.inf
