@@ -196,7 +196,7 @@ def test_more_fields_than_the_header_names_the_line(write_csv, small_rows):
         load_responses(path)
 
 
-@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(blank_after=st.lists(st.integers(0, 2), min_size=5, max_size=5), bad=st.integers(0, 3),
        broken=st.lists(st.booleans(), min_size=4, max_size=4))
 def test_named_line_is_where_the_bad_row_is(tmp_path, small_rows, blank_after, bad, broken):

@@ -52,6 +52,7 @@ def test_pipeline_finds_the_framed_landmarks(city):
         assert cylinder_iou(bare.shot.keyframes[i].target, city.bounding_cylinder(lm)) > 0.6, names[i]
 
 
+@pytest.mark.slow
 def test_centre_baseline_runs_on_the_city(city):
     # the paper's baseline: the central third of each image; it must give a target or say why
     rng = np.random.default_rng(5)

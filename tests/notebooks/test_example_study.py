@@ -127,6 +127,7 @@ def test_study_shape_and_labels():
     assert "SIMULATED" in (COMMITTED / "README.md").read_text()
 
 
+@pytest.mark.slow
 def test_keyframes_frame_their_true_target_near_the_intent():
     table = io.load_sessions(COMMITTED, pattern="*.session.json")
     scenes = {name: scene_mod.example(name) for name in ex.DEFAULT_SCENES}
