@@ -29,7 +29,7 @@ K = None  # items per baseline; None: 5 (1 when SMALL)
 STUDY_SEED = 2021  # left/right placement seed recorded in the study definition
 RESOLUTION = None  # None: the demo's (320, 180) ((160, 90) when SMALL); a real study: [1280, 720] (render_items' default)
 FPS = None  # None: 10 (5 when SMALL); a real study: 30
-WORKERS = None  # processes; None: one per CPU (1 when SMALL)
+WORKERS = None  # processes of the batch (one job per shot); None: 1, as the renderer spreads each clip's frames over every core
 DASK = None  # None: local processes; "local" or a scheduler address: Dask
 
 # %%
@@ -41,6 +41,7 @@ from studykit.pipeline.report import StudyOutput
 
 root = setup(OUT_DIR)  # figures inline as PNG, no third-party banners
 import matplotlib.figure
+import matplotlib.ticker
 
 import os
 from pathlib import Path
@@ -72,7 +73,8 @@ ax = fig.subplots()
 for baseline, g in ranking.groupby("baseline", sort=False):
     ax.plot(g["rank"], g["discrepancy"], "-", marker=render.METHOD_MARKERS.get(baseline, "o"), ms=3,
             color=render.method_colour(baseline), label=f"{baseline} vs ours")
-ax.axvline(K + 0.5, color="k", ls=":", lw=1, label=f"the {K} items per baseline (left)")
+ax.axvline(K + 0.5, color="k", ls=":", lw=1, label=f"selected: rank ≤ {K}")
+ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
 ax.set_xlabel("rank of the shot (1 = largest discrepancy)")
 ax.set_ylabel("discrepancy score")
 ax.legend(fontsize=8)
@@ -87,7 +89,7 @@ display(selection, fig)
 
 # %%
 media = root / "survey" / "media"
-with batch.make_executor(WORKERS or (1 if SMALL else None), DASK) as executor:
+with batch.make_executor(WORKERS or 1, DASK) as executor:
     files = workflow.render_survey_items(selection, plans, media, fps=FPS, resolution=RESOLUTION,
                                          target_resolution=RESOLUTION, executor=executor)
 cost = files.attrs["render"]

@@ -92,7 +92,7 @@ else:
 
 # %%
 results = analysis.results_table(responses, padjust="holm")
-summary = results[["data", "questionnaire", "label", "n", "V", "z", "p_val", "p_holm", "r", "mean",
+summary = results[["questionnaire", "label", "n", "V", "z", "p_val", "p_holm", "r", "mean",
                    "ci95_t_low", "ci95_t_high", "stars"]].rename(columns={"label": "comparison", "p_val": "p"})
 if SIM_NOTE:
     summary["simulated_preference"] = [simulation["preference"].get(c) for c in results["comparison"]]

@@ -25,6 +25,9 @@ __all__ = [
     "EditorError",
     "MissingDependency",
     "PlannerArgumentError",
+    "DemoError",
+    "WorkflowError",
+    "ExampleStudyError",
 ]
 
 
@@ -119,3 +122,16 @@ class MissingDependency(StudykitError, ImportError):
 class PlannerArgumentError(StudykitError, ValueError):
     """A planner argument is invalid (unknown method, wrong type, bad option): names the
     argument and what was expected. Infeasible shots stay :class:`PlanningError`."""
+
+
+class DemoError(StudykitError, RuntimeError):
+    """A study notebook of the demo failed (names the notebook, the cell and the error)."""
+
+
+class WorkflowError(StudykitError, ValueError):
+    """A study step got inputs it cannot use (names the folder, shot or column)."""
+
+
+class ExampleStudyError(StudykitError, RuntimeError):
+    """The example-study generator could not design a valid shot (names the participant, shot
+    and scene)."""

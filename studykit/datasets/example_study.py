@@ -47,7 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ShotError, StudykitError, StudykitWarning
+from ..errors import ExampleStudyError, ShotError, StudykitWarning
 from ..geometry import fov_x_from_fov_y, project_world, unproject, yaw_pitch_from_direction
 from ..model import VehicleLimits
 from ..shot import Keyframe, Shot, Target
@@ -96,9 +96,6 @@ _MARGIN_M = 150.0  # how far outside the built-up area a camera may be
 _TARGET_KINDS = ("tower", "water_tower", "church", "bridge")
 _N_TALL_BUILDINGS = 4
 
-
-class ExampleStudyError(StudykitError, RuntimeError):
-    """The generator could not design a valid shot (names the participant, shot and scene)."""
 
 
 @dataclasses.dataclass(frozen=True)

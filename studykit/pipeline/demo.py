@@ -24,7 +24,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from ..errors import StudykitError
+from ..errors import DemoError, StudykitError
 
 __all__ = [
     "DemoError",
@@ -42,9 +42,6 @@ __all__ = [
 DEFAULT_OUT = "study-output"
 DEFAULT_REPORT = "reports/index.html"
 
-
-class DemoError(StudykitError, RuntimeError):
-    """A study notebook failed (names the notebook, the cell and the error)."""
 
 
 def repo_root(start: str | os.PathLike | None = None) -> Path:

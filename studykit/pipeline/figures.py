@@ -254,9 +254,14 @@ def keyframe_maps_figure(scene, shots, *, columns: int = 4, max_shots: int | Non
         pts = [s.positions] + [np.array([kf.target.center]) for kf in s.keyframes if kf.target is not None]
         return np.concatenate(pts)
 
-    allp = np.concatenate([footprint(s) for s in shown])
-    extent = (allp[:, 2].min() - margin_m, allp[:, 2].max() + margin_m,
-              allp[:, 0].min() - margin_m, allp[:, 0].max() + margin_m)
+    def square(s):  # (east centre, north centre, half side) of a shot's panel
+        pts = footprint(s)
+        ec, nc = (pts[:, 2].min() + pts[:, 2].max()) / 2, (pts[:, 0].min() + pts[:, 0].max()) / 2
+        return ec, nc, max(np.ptp(pts[:, 2]), np.ptp(pts[:, 0])) / 2 + margin_m
+
+    squares = [square(s) for s in shown]
+    extent = (min(e - h for e, _, h in squares), max(e + h for e, _, h in squares),
+              min(n - h for _, n, h in squares), max(n + h for _, n, h in squares))
     image, ext = render_top_down(scene, extent, width_px)
     cols = min(columns, len(shown))
     rows = int(math.ceil(len(shown) / cols))
@@ -264,12 +269,9 @@ def keyframe_maps_figure(scene, shots, *, columns: int = 4, max_shots: int | Non
     axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False)).ravel()
     for ax in axes:
         ax.axis("off")
-    for ax, s in zip(axes, shown):
+    for ax, s, (ec, nc, half) in zip(axes, shown, squares):
         ax.axis("on")
         ax.imshow(image, extent=ext, interpolation="bilinear")
-        pts = footprint(s)
-        ec, nc = (pts[:, 2].min() + pts[:, 2].max()) / 2, (pts[:, 0].min() + pts[:, 0].max()) / 2
-        half = max(np.ptp(pts[:, 2]), np.ptp(pts[:, 0])) / 2 + margin_m
         kp = s.positions
         ax.plot(kp[:, 2], kp[:, 0], "-", color="white", lw=1.0, alpha=0.9)
         for i, kf in enumerate(s.keyframes):
@@ -279,8 +281,8 @@ def keyframe_maps_figure(scene, shots, *, columns: int = 4, max_shots: int | Non
                         arrowprops=dict(arrowstyle="-|>", lw=0.9, color="black", mutation_scale=7))
             ax.text(kf.position[2], kf.position[0], f" {i}", fontsize=6, color="black")
             if kf.target is not None:
-                ax.add_patch(Circle((kf.target.center[2], kf.target.center[0]), kf.target.radius,
-                                    fill=False, ec="#ffd21f", lw=1.2))
+                ax.add_patch(Circle((kf.target.center[2], kf.target.center[0]), max(kf.target.radius, half * 0.03),
+                                    fill=False, ec="#ffd21f", lw=1.8))
         ax.plot(kp[:, 2], kp[:, 0], "o", ms=3.5, mfc="white", mec="black", mew=0.6, ls="none")
         ax.set_xlim(ec - half, ec + half)
         ax.set_ylim(nc - half, nc + half)

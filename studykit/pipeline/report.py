@@ -356,7 +356,8 @@ def _publish(path: Path, root: Path, files_dir: Path, out_dir: Path) -> str:
     return Path(os.path.relpath(target, out_dir)).as_posix()
 
 
-def _render_item(item: Mapping[str, Any], root: Path, out_dir: Path, max_rows: int, files_dir: Path | None = None) -> str:
+def _render_item(item: Mapping[str, Any], root: Path, out_dir: Path, max_rows: int, files_dir: Path | None = None,
+                 fold: bool = True) -> str:
     kind = item.get("kind")
     title = html.escape(str(item.get("title", item.get("name", ""))))
     caption = item.get("caption") or ""
@@ -373,7 +374,7 @@ def _render_item(item: Mapping[str, Any], root: Path, out_dir: Path, max_rows: i
         more = f" (first {max_rows} of {n} rows" if n > max_rows else f" ({n} rows"
         more += f", {n_cols} columns)"
         head = f'<b>{title}</b>{more} — <a href="{rel}">CSV</a>'
-        if n_cols > WIDE_COLUMNS:
+        if fold and n_cols > WIDE_COLUMNS:
             return (f'<figure class="table"><details><summary>{head} <span class="hint">(wide table: click to '
                     f'show)</span></summary><div class="scroll">{table}</div></details>{cap}</figure>')
         return f'<figure class="table"><figcaption>{head}</figcaption><div class="scroll">{table}</div>{cap}</figure>'
@@ -454,7 +455,7 @@ def build_report(
     if key_items:
         parts.append("<section id='key'><h2>Key results</h2>")
         for s, item in key_items:
-            parts.append(_render_item(item, root, out_dir, max_rows, files_dir))
+            parts.append(_render_item(item, root, out_dir, max_rows, files_dir, fold=False))
         parts.append("</section>")
     parts.append(
         f"<p>Study folder <code>{html.escape(root.name)}</code>; built {built} from studykit "
@@ -484,7 +485,7 @@ def build_report(
             secs = nb.get("seconds")
             parts.append(
                 f"<tr><td style='text-align:left'>{html.escape(str(nb.get('name')))}</td><td>{html.escape(str(nb.get('status')))}</td>"
-                f"<td>{'' if secs is None else f'{secs:.1f}'}</td><td style='text-align:left'><code>{params}</code></td></tr>"
+                f"<td>{'' if secs is None else f'{secs:.1f}'}</td><td class='text'><code>{params}</code></td></tr>"
             )
         parts.append("</table>")
         total = sum(nb.get("seconds") or 0 for nb in notebooks)

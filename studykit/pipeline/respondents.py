@@ -191,9 +191,19 @@ def answer_survey(
     for stale in (db, db.with_name(db.name + "-wal"), db.with_name(db.name + "-shm")):
         stale.unlink(missing_ok=True)
     token = secrets.token_urlsafe(32)  # lives only in this process, like a server's admin token
-    app = study.create_app(definition, db, admin_token=token, synchronous="NORMAL")
-    export_text, n_answers = asyncio.run(_drive(app, definition, token, n_respondents, preference, participant_sd,
-                                                answer_sd, experience_share, seed, progress))
+    # no sign-up rate limit: every simulated respondent arrives within seconds, from one client
+    app = study.create_app(definition, db, admin_token=token, synchronous="NORMAL", signup_limit=None)
+    drive = _drive(app, definition, token, n_respondents, preference, participant_sd, answer_sd, experience_share,
+                   seed, progress)
+    try:
+        asyncio.get_running_loop()
+    except RuntimeError:  # no loop here: run one
+        export_text, n_answers = asyncio.run(drive)
+    else:  # inside a running loop (a Jupyter kernel): run ours in a thread of its own
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(1) as pool:
+            export_text, n_answers = pool.submit(asyncio.run, drive).result()
     csv_path = out / "responses.csv"
     atomic_write_text(csv_path, export_text)
     parameters = {

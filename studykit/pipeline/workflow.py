@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import StudykitError, StudykitWarning
+from ..errors import StudykitWarning, WorkflowError
 
 __all__ = [
     "WorkflowError",
@@ -49,9 +49,6 @@ __all__ = [
     "render_survey_items",
 ]
 
-
-class WorkflowError(StudykitError, ValueError):
-    """A study step got inputs it cannot use (names the folder, shot or column)."""
 
 
 # --------------------------------------------------------------------------- shots

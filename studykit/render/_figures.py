@@ -199,7 +199,7 @@ def top_down_map(scene: Scene, trajectories=(), shots=(), *, extent=None, width_
         # that coinciding paths stay visible
         ax.plot(t.position[:, 2], t.position[:, 0], color=color, lw=max(1.0, 2.4 - 0.5 * i),
                 ls=("-", "--", ":", "-.")[i % 4], label=label, marker=METHOD_MARKERS.get(label, "x"),
-                markevery=max(1, len(t.position) // 10), ms=4, mfc="white")
+                markevery=((i * max(1, len(t.position) // 10)) // 4, max(1, len(t.position) // 10)), ms=4, mfc="white")
     for s in shot_list:
         kp = s.positions
         ax.plot(kp[:, 2], kp[:, 0], "o", ms=5, mfc="white", mec="black", mew=0.8, ls="none")

@@ -103,7 +103,8 @@ def render_items(
     reference: str = "ours",
     overwrite: bool = False,
     shadows: bool = True,
-    antialias: int = 1,
+    antialias: int | str = "adaptive",
+    workers: int | None = None,
     progress: bool = True,
 ):
     """Render the clips and target stills of every selected comparison into ``out_folder``.
@@ -114,6 +115,9 @@ def render_items(
     :class:`studykit.scene.Scene`. Files of an earlier run for the same comparison (as
     recorded in ``<item>/item.json``) are kept unless ``overwrite``; a folder holding
     another comparison is an error unless ``overwrite`` (then its files are replaced).
+
+    ``antialias`` and ``workers`` go to :func:`studykit.render.render_video` (``"adaptive"``:
+    edges supersampled; ``workers=None``: frames rendered on every core).
 
     Each distinct clip (shot, participant, method, questionnaire) is rendered once per call
     and linked into the other items that show it; ``progress`` shows a bar over the clips.
@@ -184,7 +188,7 @@ def render_items(
                 else:
                     if overwrite or not path.is_file():
                         render_video(scene, traj, path, fps=fps, resolution=resolution, overlays=overlays,
-                                     shadows=shadows, antialias=antialias, progress=False)
+                                     shadows=shadows, antialias=antialias, workers=workers, progress=False)
                     rendered[key] = path
                     bar.update(1)
                 manifest.append({"item": item, "questionnaire": q, "kind": "clip", "method": method, "path": str(path)})
