@@ -43,19 +43,15 @@ import time
 import numpy as np
 
 from ...errors import FlightError
-from ...model import GRAVITY
-from .._mav import ARDUPILOT_COPTER_MODES, mavlink, new_encoder
+from .._mav import mavlink, new_encoder
 from ..attitude import body_angles, euler_to_quaternion
 from .config import ARDUPILOT_PARAMS, SimConfig
 from .missions import MissionStore
-from .physics import Airframe, ControlLimits, Reference, _wrap
+from .modes import _MODE_NAMES, _MODES, _NEEDS_POSITION, CopterModes
+from .physics import Airframe, ControlLimits, _wrap
 
 __all__ = ["SimVehicle", "parse_udp_address"]
 
-_MODES = ARDUPILOT_COPTER_MODES
-_MODE_NAMES = {v: k for k, v in _MODES.items()}
-_NEEDS_POSITION = ("GUIDED", "LOITER", "BRAKE", "RTL", "AUTO", "POSHOLD", "CIRCLE")
-_THROTTLE_MODES = ("LOITER", "POSHOLD", "ALT_HOLD", "STABILIZE", "ACRO", "CIRCLE")
 _STREAM_GROUPS = {
     mavlink.MAV_DATA_STREAM_POSITION: ("LOCAL_POSITION_NED", "GLOBAL_POSITION_INT"),
     mavlink.MAV_DATA_STREAM_EXTRA1: ("ATTITUDE",),
@@ -76,7 +72,7 @@ def parse_udp_address(connect: str) -> tuple[str, str, int]:
     return kind, host, port_n
 
 
-class SimVehicle:
+class SimVehicle(CopterModes):
     """The simulated vehicle. ``connect`` is where it talks: ``udpout:HOST:PORT`` sends to a
     ground station listening there (like SITL to 14550), ``udpin:HOST:PORT`` listens (port 0
     picks a free one; see :attr:`address`). Keyword arguments override :class:`SimConfig`.
@@ -385,84 +381,6 @@ class SimVehicle:
         self._air.gimbal_step(dt, pitch, rel, (math.radians(p["MNT1_PITCH_MIN"]), math.radians(p["MNT1_PITCH_MAX"])),
                               (math.radians(p["MNT1_YAW_MIN"]), math.radians(p["MNT1_YAW_MAX"])))  # fmt: skip
 
-    def _failsafes(self) -> None:
-        p = self.params
-        enabled = int(p.get("FS_GCS_ENABLE", 0))
-        if not enabled or self._gcs_failsafe or not math.isfinite(self._gcs_seen):
-            return
-        if self._t - self._gcs_seen > p.get("FS_GCS_TIMEOUT", 5.0):
-            self._gcs_failsafe = True
-            self._status(mavlink.MAV_SEVERITY_CRITICAL, "GCS Failsafe")
-            target = {1: "RTL", 3: "RTL", 4: "LAND", 5: "LAND", 6: "RTL", 7: "BRAKE"}.get(enabled, "RTL")
-            self._set_mode(_MODES[target])
-
-    def _throttle_climb(self) -> float:
-        """Climb rate (m/s, up +) LOITER & co. make of the throttle stick."""
-        p = self.params
-        stick = 0.5 if self.config.pilot_on_sticks else 0.0
-        dz = p.get("THR_DZ", 100.0) / 1000.0
-        up = p["PILOT_SPEED_UP"] / 100.0
-        down = (p["PILOT_SPEED_DN"] or p["PILOT_SPEED_UP"]) / 100.0
-        if stick > 0.5 + dz:
-            return up * (stick - 0.5 - dz) / (0.5 - dz)
-        if stick < 0.5 - dz:
-            return down * (stick - 0.5 + dz) / (0.5 - dz)
-        return 0.0
-
-    def _reference(self, dt: float) -> Reference:
-        zero = np.zeros(3)
-        air = self._air
-        if self._phase == "takeoff":
-            target_z = -self._takeoff_alt
-            speed = self.config.takeoff_speed_m_s
-            z = max(target_z, self._hold[2] - speed * (self._t - self._phase_t0))
-            vz = -speed if z > target_z else 0.0
-            return Reference(np.array([self._hold[0], self._hold[1], z]), np.array([0, 0, vz]), zero, self._hold_yaw)
-        if self._phase == "land" or self.mode == "LAND":
-            speed = self.params["LAND_SPEED"] / 100.0
-            self._hold[2] = min(0.5, self._hold[2] + speed * dt)
-            return Reference(self._hold.copy(), np.array([0, 0, speed]), zero, self._hold_yaw)
-        if self.mode == "GUIDED" and self._ref is not None:
-            r = self._ref
-            tau = self._t - r["t"]
-            timeout = self.params.get("GUID_TIMEOUT", 3.0)
-            if r["moving"] and tau > timeout:
-                # Velocity and acceleration targets time out: stop where the target then was.
-                p = r["p"] + r["v"] * timeout + r["a"] * timeout**2 / 2
-                return Reference(p, zero, zero, float(r["yaw"] + r["yaw_rate"] * timeout))
-            p = r["p"] + r["v"] * tau + r["a"] * tau**2 / 2
-            return Reference(p, r["v"] + r["a"] * tau, r["a"], float(r["yaw"] + r["yaw_rate"] * tau), r["yaw_rate"])
-        if self.mode in _THROTTLE_MODES:
-            climb = self._throttle_climb()
-            self._hold[2] -= climb * dt
-            if climb < 0 and air.p[2] > -0.05:
-                self._land_complete()
-            return Reference(self._hold.copy(), np.array([0.0, 0.0, -climb]), zero, self._hold_yaw)
-        return Reference(self._hold.copy(), zero, zero, self._hold_yaw)
-
-    def _land_complete(self) -> None:
-        self._air.on_ground()
-        self._flying = False
-        self._armed = False
-        self._phase = "ground"
-        self._status(mavlink.MAV_SEVERITY_INFO, "Land complete, disarming")
-
-    def _phase_step(self) -> None:
-        air = self._air
-        if self._phase == "takeoff" and -air.p[2] >= self._takeoff_alt - 0.05:
-            self._phase = "air"
-            self._hold_here(brake=False)
-            self._hold[2] = -self._takeoff_alt
-        elif (self._phase == "land" or self.mode == "LAND") and air.p[2] >= -0.02:
-            self._land_complete()
-
-    def _hold_here(self, brake: bool = True) -> None:
-        # BRAKE and the loiter modes stop where the vehicle can: position plus stopping distance.
-        air = self._air
-        self._hold = air.stopping_point(0.5 * GRAVITY * math.tan(self._limits.lean)) if brake else air.estimate.copy()
-        self._hold_yaw = air.yaw
-        air.integral[:] = 0.0
-
     # ------------------------------------------------------------------ messages
     def _receive(self) -> None:
         while True:
@@ -555,62 +473,6 @@ class SimVehicle:
             self._rates[name] = 0.0 if us < 0 else (1e6 / us if us > 0 else self._defaults[name])
             return A
         return mavlink.MAV_RESULT_UNSUPPORTED
-
-    def _set_mode(self, number: int) -> bool:
-        name = _MODE_NAMES.get(number)
-        if name is None:
-            return False
-        if name in _NEEDS_POSITION and not self._estimate_ready:
-            self._status(mavlink.MAV_SEVERITY_WARNING, f"Mode change failed: {name} requires position")
-            return False
-        self._mode = number
-        if self._flying:
-            if name == "LAND":
-                self._hold_here(brake=False)
-                self._phase, self._phase_t0 = "land", self._t
-            elif name == "RTL":
-                self._hold = np.array([0.0, 0.0, min(self._air.p[2], -self.params["RTL_ALT"] / 100.0)])
-                self._hold_yaw = self._air.yaw
-            elif name == "GUIDED":
-                self._ref = None
-                self._hold_here(brake=True)
-            else:
-                self._hold_here(brake=name == "BRAKE")
-        return True
-
-    def _arm(self, arm: bool, force: bool) -> int:
-        if not arm:
-            if self._flying and not force:
-                self._status(mavlink.MAV_SEVERITY_CRITICAL, "Disarm: vehicle is flying")
-                return mavlink.MAV_RESULT_FAILED
-            self._armed = False
-            self._flying = False
-            return mavlink.MAV_RESULT_ACCEPTED
-        if self._armed:
-            return mavlink.MAV_RESULT_ACCEPTED
-        if not self._estimate_ready:
-            self._status(mavlink.MAV_SEVERITY_CRITICAL, "PreArm: Need Position Estimate")
-            return mavlink.MAV_RESULT_FAILED
-        if self.mode not in ("GUIDED", "LOITER", "STABILIZE", "ALT_HOLD", "POSHOLD", "BRAKE"):
-            self._status(mavlink.MAV_SEVERITY_CRITICAL, "Arm: Mode not armable")
-            return mavlink.MAV_RESULT_FAILED
-        self._armed = True
-        self._armed_at = self._t
-        self._status(mavlink.MAV_SEVERITY_INFO, "Arming motors")
-        return mavlink.MAV_RESULT_ACCEPTED
-
-    def _takeoff(self, altitude: float) -> int:
-        if self.mode != "GUIDED" or not self._armed or self._flying or not altitude > 0:
-            why = "not armed" if not self._armed else "already flying" if self._flying else f"mode {self.mode}"
-            self._status(mavlink.MAV_SEVERITY_WARNING, f"Takeoff failed: {why}")
-            return mavlink.MAV_RESULT_FAILED
-        self._flying = True
-        self._phase, self._phase_t0 = "takeoff", self._t
-        self._takeoff_alt = float(altitude)
-        self._hold = self._air.p.copy()
-        self._hold_yaw = self._air.yaw
-        self._ref = None
-        return mavlink.MAV_RESULT_ACCEPTED
 
     def _point_gimbal(self, pitch: float, yaw: float, earth: bool) -> None:
         self._gimbal_target = (float(pitch), _wrap(float(yaw)), bool(earth))
