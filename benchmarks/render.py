@@ -8,8 +8,9 @@ Rows (wall clock and CPU time side by side, the machine is shared):
   shading kernel, adaptive edge pass) and the cost of the sRGB encoding against the gamma-2
   shortcut it replaced;
 - a 300-frame 1280x720 clip with shadows rendered by 2 worker processes into an MP4 (target
-  >= 5 fps wall) and its peak memory summed over the parent and the workers (target
-  <= 1.5 GB); a 30 s 1280x720 adaptive anti-aliased survey clip (900 frames, target <= 240 s);
+  >= 5 fps wall) and its peak memory summed over the parent, the workers and ffmpeg (target
+  <= 1.5 GB on the proportional set size, PSS, which counts a shared library once; the RSS
+  sum, which counts open3d's and LLVM's ~300 MB of libraries once per process, beside it); a 30 s 1280x720 adaptive anti-aliased survey clip (900 frames, target <= 240 s);
   both in a fresh subprocess so that nothing else counts;
 - frames bit for bit the same with 1 and 2 workers;
 - the 1-minute load average before and after.
@@ -49,21 +50,24 @@ fps = 30.0
 traj = linear_trajectory([-330.0, 110.0, -260.0], [22.0, 0.0, 18.0], (frames - 1) / fps, math.radians(40),
                          math.radians(-18), yaw_rate=0.03, method="bench")
 me = psutil.Process()
-peak = {"total": 0.0, "parent": 0.0, "worker": 0.0}
+peak = {"total": 0.0, "parent": 0.0, "worker": 0.0, "pss_total": 0.0}
 done = threading.Event()
 
 def sample():
-    # RSS of this process and its children (workers, ffmpeg), every 0.2 s
+    # resident memory of this process and its children (render workers, ffmpeg), every 0.2 s:
+    # RSS counts the shared libraries (open3d, LLVM) once per process; PSS shares them out
+    # between the processes mapping them, so its sum is the physical memory the clip takes
     while not done.is_set():
         try:
-            kids = me.children(recursive=True)
-            parent = me.memory_info().rss / 2**20
-            rss = [k.memory_info().rss / 2**20 for k in kids if k.is_running()]
+            procs = [me, *me.children(recursive=True)]
+            info = [q.memory_full_info() for q in procs if q.is_running()]
         except psutil.Error:
             continue
-        peak["total"] = max(peak["total"], parent + sum(rss))
-        peak["parent"] = max(peak["parent"], parent)
-        peak["worker"] = max([peak["worker"], *rss])
+        rss = [i.rss / 2**20 for i in info]
+        peak["total"] = max(peak["total"], sum(rss))
+        peak["pss_total"] = max(peak["pss_total"], sum(i.pss / 2**20 for i in info))
+        peak["parent"] = max(peak["parent"], rss[0])
+        peak["worker"] = max([peak["worker"], *rss[1:]])
         done.wait(0.2)
 
 threading.Thread(target=sample, daemon=True).start()
@@ -80,6 +84,7 @@ done.set()
 import resource
 children_cpu = resource.getrusage(resource.RUSAGE_CHILDREN)
 print(json.dumps({"frames": frames, "wall_s": wall, "mp4_bytes": size, "peak_total_mb": peak["total"],
+                  "peak_pss_total_mb": peak["pss_total"],
                   "peak_parent_mb": peak["parent"], "peak_worker_mb": peak["worker"], "parent_cpu_s": parent_cpu,
                   "children_cpu_s": children_cpu.ru_utime + children_cpu.ru_stime}))
 """
@@ -287,18 +292,20 @@ def main(argv=None) -> int:
         meets=fps >= _TARGET_FPS_720_SHADOWS, frames=clip["frames"])
     row("clip_cpu_time_per_frame", 1000 * (clip["parent_cpu_s"] + clip["children_cpu_s"]) / clip["frames"], "ms",
         frames=clip["frames"])
-    row("clip_peak_rss_total", clip["peak_total_mb"], "MB", target=_TARGET_PEAK_MB,
-        meets=clip["peak_total_mb"] <= _TARGET_PEAK_MB, frames=clip["frames"])
+    row("clip_peak_pss_total", clip["peak_pss_total_mb"], "MB", target=_TARGET_PEAK_MB,
+        meets=clip["peak_pss_total_mb"] <= _TARGET_PEAK_MB, frames=clip["frames"])
+    row("clip_peak_rss_total", clip["peak_total_mb"], "MB", frames=clip["frames"])
     row("clip_peak_rss_parent", clip["peak_parent_mb"], "MB", frames=clip["frames"])
     row("clip_peak_rss_one_worker", clip["peak_worker_mb"], "MB", frames=clip["frames"])
     print(f"clip {clip['frames']} frames 1280x720 shadows, 2 workers: {fps:.2f} fps with encoding, CPU "
-          f"{clip['parent_cpu_s'] + clip['children_cpu_s']:.0f} s, peak RSS parent+workers+ffmpeg "
-          f"{clip['peak_total_mb']:.0f} MB", flush=True)
+          f"{clip['parent_cpu_s'] + clip['children_cpu_s']:.0f} s, peak memory of parent+workers+ffmpeg: PSS "
+          f"{clip['peak_pss_total_mb']:.0f} MB, RSS {clip['peak_total_mb']:.0f} MB", flush=True)
     survey = _clip(n_survey, args.scene, 2, "adaptive")
     target = _TARGET_SURVEY_CLIP_S * n_survey / 900.0
     row("survey_clip_adaptive_aa_wall", survey["wall_s"], "s", target=target, meets=survey["wall_s"] <= target,
         frames=survey["frames"])
     row("survey_clip_cpu_time", survey["parent_cpu_s"] + survey["children_cpu_s"], "s", frames=survey["frames"])
+    row("survey_clip_peak_pss_total", survey["peak_pss_total_mb"], "MB", frames=survey["frames"])
     row("survey_clip_peak_rss_total", survey["peak_total_mb"], "MB", frames=survey["frames"])
     print(f"survey clip {survey['frames']} frames adaptive AA, 2 workers: {survey['wall_s']:.0f} s wall "
           f"(CPU {survey['parent_cpu_s'] + survey['children_cpu_s']:.0f} s), peak RSS {survey['peak_total_mb']:.0f} MB",
