@@ -81,7 +81,7 @@ def _fence(args, plan=None, home=None):
     if plan is not None and radius is None and ceiling is None:
         ned = world_to_ned(plan.sample(plan.t).position, default_home(plan) if home is None else home)
         radius = max(150.0, float(np.hypot(ned[:, 0], ned[:, 1]).max()) + 10.0)
-        ceiling = max(120.0, float(-ned[:, 2].max()) + 10.0)
+        ceiling = max(120.0, float((-ned[:, 2]).max()) + 10.0)
         print(f"dry run: fence sized to the plan (radius {radius:.0f} m, ceiling {ceiling:.0f} m); "
               "a replay uses --fence-radius / --max-altitude (default 150 m, 120 m)", file=sys.stderr)  # fmt: skip
     return Geofence(150.0 if radius is None else radius, args.min_altitude, 120.0 if ceiling is None else ceiling)

@@ -302,3 +302,25 @@ def test_cli_dry_run(short_plan, tmp_path, capsys):
     with pytest.raises(FlightError, match="unknown demo"):
         args = parser.parse_args(["flight", "dry-run", "demo:spiral", "--out", str(out)])
         args.func(args)
+
+
+def test_cli_dry_run_accepts_a_far_plan_without_fence_arguments(tmp_path, capsys):
+    # Issue 17: the demo's plans fly farther than the default 150 m fence; a dry run has no vehicle
+    # to protect, so without fence arguments its fence is sized to the plan (and says so).
+    import argparse
+
+    from studykit.flight.cli import register
+    from studykit.flight.synthetic import line_trajectory
+    from studykit.io.trajectory import save_trajectory
+
+    far = line_trajectory(start=(0.0, 5.0, 0.0), end=(220.0, 140.0, 0.0), duration_s=120.0)
+    csv_path, _ = save_trajectory(far, tmp_path / "far")
+    parser = argparse.ArgumentParser()
+    register(parser.add_subparsers(dest="command"))
+    out = tmp_path / "m.jsonl"
+    args = parser.parse_args(["flight", "dry-run", str(csv_path), "--out", str(out)])
+    assert args.func(args) == 0
+    assert "fence sized to the plan (radius 230 m, ceiling 150 m)" in capsys.readouterr().err
+    args = parser.parse_args(["flight", "dry-run", str(csv_path), "--out", str(out), "--fence-radius", "150"])
+    with pytest.raises(FlightError, match="geofence: the plan leaves the fence"):
+        args.func(args)
