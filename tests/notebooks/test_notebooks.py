@@ -20,9 +20,10 @@ for _area in ("studykit.planner", "studykit.scene", "studykit.render", "studykit
     pytest.importorskip(_area, reason=f"{_area} is not importable yet")
 
 NOTEBOOKS = demo.notebooks()
-# Tables whose numbers are wall-clock times or come from a real-time simulated flight:
-# different on every run by nature.
-WALL_CLOCK_TABLES = {"timings.csv", "tracking.csv"}
+# Tables whose numbers are wall-clock times or come from a real-time simulated flight, and the
+# survey's export (the app issues random tokens and stamps real answer times): different on
+# every run by nature. The analysis computed from the export is compared.
+WALL_CLOCK_TABLES = {"timings.csv", "tracking.csv", "responses.csv"}
 
 
 def _digests(root, patterns):
@@ -113,7 +114,7 @@ def test_every_notebook_runs_on_the_small_set(small_run):
     assert len(list((root / "identified").glob("*.session.json"))) == 1  # 2 shots of one participant and scene
     assert len(list((root / "plans").glob("*/*.csv"))) == 2 * 4  # 2 shots x 4 methods
     assert json.loads((root / "survey" / "study.json").read_text())["questionnaires"]
-    assert (root / "survey" / "responses-simulated.csv").is_file()
+    assert (root / "survey" / "responses.csv").is_file() and (root / "survey" / "respondents.json").is_file()
     assert len(list((root / "clips").glob("*/*.mp4"))) >= 3
     assert (root / "flight" / "flight.parquet").is_file() and (root / "flight" / "planned-vs-flown.mp4").is_file()
 
@@ -129,7 +130,8 @@ def test_report_has_every_table_and_figure(small_run):
         if item["kind"] in ("table", "figure", "media"):
             assert f"<b>{html.escape(item['title'])}</b>" in page, item["title"]
     n_figures = sum(i["kind"] == "figure" for i in items)
-    assert n_figures >= 10 and page.count("data:image/png;base64,") == n_figures
+    n_key = sum(i["kind"] == "figure" and i.get("key") is not None for i in items)  # shown twice: key results + section
+    assert n_figures >= 10 and page.count("data:image/png;base64,") == n_figures + n_key
     assert "SIMULATED DATA" in page and "id='environment'" in page
     assert re.search(r"at commit <code>[0-9a-f]{40}</code>", page)
     assert "&quot;SMALL&quot;: true" in page
