@@ -195,7 +195,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
                "or pass --scene so that plan identifies them from the keyframes' boxes")
         print(f"skipping {', '.join(needs)} for {', '.join(still)}: keyframes without targets; {how}", file=sys.stderr)
     jobs = [
-        batch.plan_job(s, m, options, scene=scene_ref)
+        batch.plan_job(s, m, options, scene=scene_ref, scene_aware=bool(args.scene))
         for s in shots for m in methods
         if not (_needs_targets(m) and any(k.target is None for k in s.keyframes))
     ]
@@ -266,7 +266,8 @@ def register(sub) -> None:
     p.add_argument("--format", default=None, help="file format name, see `studykit io formats` (default: by suffix and content)")
     p.add_argument("--method", nargs="+", default=["ours"], choices=[*_methods(), "all"], help="method(s) to plan with")
     p.add_argument("--scene", default=None,
-                   help="scene the shot is in: an example name, city:SEED or a scene file (targets from boxes, LOOK-AT's rays)")
+                   help="scene the shot is in: an example name, city:SEED or a scene file (targets from boxes, LOOK-AT's rays); "
+                        "the plans then keep PlannerOptions.clearance_m from it and route around buildings")
     p.add_argument("--stages", type=int, default=100, help="horizon length N")
     p.add_argument("--solver", default="ipopt", choices=["ipopt", "fatrop"], help="NLP solver")
     p.add_argument("--out", default="plans", help="output folder, created if missing")

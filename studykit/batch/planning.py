@@ -29,20 +29,24 @@ def scene_inputs(ref: str | None) -> Any:
     return scene_mod.ref_inputs(ref)
 
 
-def _plan(shot, method: str, options, scene: str | None):
-    """Worker side of a plan job: load the scene once per process, then plan."""
+def _plan(shot, method: str, options, scene: str | None, scene_aware: bool = False):
+    """Worker side of a plan job: load the scene once per process, then plan (in the scene:
+    clearance, occlusion, routed reference, when ``scene_aware``)."""
     from .. import planner
 
     kwargs: dict[str, Any] = {}
-    if scene is not None:
+    if scene is not None and scene_aware:
+        kwargs["scene"] = load_scene_ref(scene)
+    elif scene is not None:
         kwargs["ray_cast"] = load_scene_ref(scene).center_ray_cast
     return planner.plan(shot, method, options, **kwargs)
 
 
-def plan_job(shot, method: str, options=None, scene: str | None = None, name: str | None = None) -> Job:
+def plan_job(shot, method: str, options=None, scene: str | None = None, name: str | None = None, scene_aware: bool = False) -> Job:
     """A :class:`Job` planning ``shot`` with ``method`` (``options``: ``PlannerOptions`` or
     ``None``; ``scene``: a reference :func:`studykit.scene.load_scene` resolves in the worker,
-    whose ``center_ray_cast`` the LOOK-AT baseline uses). Named ``<shot_id>/<method>``."""
+    whose ``center_ray_cast`` the LOOK-AT baseline uses; with ``scene_aware`` the plan keeps
+    clear of it, see :mod:`studykit.planner.scene_terms`). Named ``<shot_id>/<method>``."""
     from ..planner import methods
     from ..shot import Shot
 
@@ -54,8 +58,8 @@ def plan_job(shot, method: str, options=None, scene: str | None = None, name: st
     return Job(
         name=name or f"{shot.shot_id}/{method}",
         func=_plan,
-        kwargs={"shot": shot, "method": method, "options": options, "scene": scene},
-        inputs={"shot": shot, "method": method, "options": options, "scene": scene_inputs(scene)},
+        kwargs={"shot": shot, "method": method, "options": options, "scene": scene, "scene_aware": bool(scene_aware)},
+        inputs={"shot": shot, "method": method, "options": options, "scene": scene_inputs(scene), "scene_aware": bool(scene_aware)},
         code=code,
     )
 

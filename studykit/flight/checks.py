@@ -16,7 +16,7 @@ from ..model import VehicleLimits
 from ..shot import Trajectory
 from .setpoints import world_to_ned
 
-__all__ = ["Geofence", "LimitPeak", "check_limits", "check_geofence", "limit_peaks"]
+__all__ = ["Geofence", "LimitPeak", "check_limits", "check_geofence", "check_scene_clearance", "limit_peaks"]
 
 # Relative slack for limits: a plan solved to tolerance may touch a bound by a hair.
 _LIMIT_SLACK = 0.02
@@ -163,3 +163,34 @@ def check_limits(traj: Trajectory, limits: VehicleLimits | None = None, envelope
             if p.power == 0:
                 hint = "re-plan within the gimbal's range"
             raise FlightError(f"{p.message()}; {hint}")
+
+
+def check_scene_clearance(traj: Trajectory, scene=None, dt: float = 0.05) -> None:
+    """Refuse a plan that comes closer to the scene it was planned in than the clearance it
+    was planned with (``traj.stats["scene_name"]`` / ``["scene_clearance_m"]``, written by
+    ``plan(..., scene=...)``), sampled every ``dt`` s with exact distances. Plans that name no
+    scene pass; ``scene`` (a Scene or reference) overrides the one the plan names."""
+    name = traj.stats.get("scene_name")
+    if scene is None and not name:
+        return
+    from ..scene import distance as sd
+    from ..scene import resolve
+
+    clearance = float(traj.stats.get("scene_clearance_m", 0.0))
+    try:
+        world = resolve(scene if scene is not None else name, where="plan stats['scene_name']")
+    except Exception as exc:  # any reason the scene cannot be built: refuse, saying which
+        raise FlightError(
+            f"pre-flight scene clearance: the plan was made in scene {name!r}, which cannot be loaded ({exc}); pass the "
+            f"scene explicitly to check the plan against it"
+        ) from exc
+    t = _times(traj, dt)
+    pos = traj.sample(t).position
+    d = sd.signed_distance(world, pos)
+    k = int(np.argmin(d))
+    if d[k] < clearance - 0.05:
+        near = sd.nearest(world, pos[k]).object_names(world)[0]
+        raise FlightError(
+            f"pre-flight scene clearance: at t = {t[k]:.1f} s the plan passes {d[k]:.2f} m from {near!r} in scene "
+            f"{world.name!r}, closer than the {clearance:g} m it was planned to keep; re-plan it with the scene"
+        )

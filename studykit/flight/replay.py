@@ -46,7 +46,7 @@ import numpy as np
 from ..errors import FlightError
 from ..shot import Trajectory
 from .attitude import wrap as _wrap
-from .checks import check_geofence, check_limits
+from .checks import check_geofence, check_limits, check_scene_clearance
 from .dryrun import DryRunLink
 from .guard import configure_guard, restore_guard
 from .holds import abort_hold, end_hold
@@ -120,6 +120,7 @@ class _Replay:
         if opts.retime is None and not (opts.read_limits and self._talks_params):
             check_limits(self.traj, opts.limits)
         check_geofence(self.traj, self.home, opts.fence)
+        check_scene_clearance(self.traj)
         first_alt = -float(self.stream.position[0, 2])
         alt = opts.takeoff_altitude_m if opts.takeoff_altitude_m is not None else max(first_alt, 2.0)
         if not opts.fence.min_altitude_m <= alt <= opts.fence.max_altitude_m:
@@ -564,6 +565,7 @@ def replay(traj: Trajectory, connect, log_path=None, options: ReplayOptions | No
             check_limits(traj, opts.limits)
         home = default_home(traj) if opts.home is None else np.asarray(opts.home, float)
         check_geofence(traj, home, opts.fence)
+        check_scene_clearance(traj)
         link = Link(connect, heartbeat_timeout_s=opts.heartbeat_timeout_s, recorder=recorder)
     else:
         previous = getattr(link, "recorder", None)

@@ -85,8 +85,10 @@ class SceneExtension(Extension):
             return c + (pad if ctx.margin > 0 else 0.0)
 
         return (
+            # midpoint: a re-solve after a violation between the stages asks it at the stage
+            # midpoints too (not hull: the distance is not convex, control points prove nothing)
             PathRow("clearance", lambda st: fn(st.position), lower=lower, unit="m", quantity="clearance to the scene",
-                    scale=lambda ctx: max(c, 1.0)),
+                    midpoint=True, scale=lambda ctx: max(c, 1.0)),
         )
 
     def terms(self):
@@ -200,7 +202,8 @@ def ensure_clear(inst, traj: Trajectory, scene, resolve) -> Trajectory:
     ``resolve(instance, warm_start) -> Trajectory`` with the clearance pad raised by the
     shortfall (plus a quarter of the grid spacing), then :func:`require_clear`. Adds
     ``scene_min_clearance_m``, ``scene_min_clearance_time_s``, ``scene_nearest_object``,
-    ``scene_via_points`` (per segment) and ``scene_remedy`` to the stats."""
+    ``scene_via_points`` (per segment), ``scene_remedy``, and ``scene_name`` /
+    ``scene_clearance_m`` (what the flight pre-flight check holds the plan to) to the stats."""
     from .instance import ProblemInstance
 
     o = inst.options
@@ -226,6 +229,8 @@ def ensure_clear(inst, traj: Trajectory, scene, resolve) -> Trajectory:
     ex = require_clear(traj, scene, o, inst.method.name, remedy)
     stats = dict(traj.stats)
     stats.update(
+        scene_name=scene.name,
+        scene_clearance_m=o.clearance_m,
         scene_min_clearance_m=ex["min_m"],
         scene_min_clearance_time_s=ex["time_s"],
         scene_nearest_object=ex["object"],

@@ -105,3 +105,20 @@ def test_small_plan_through_a_building_becomes_clear(wall):
     assert cl.min_m >= options.clearance_m - 0.05
     assert set(aware.stats["scene_via_points"]) == {0}  # routed around the wall in segment 0
     assert aware.stats["scene_min_clearance_m"] >= options.clearance_m - 0.05
+
+
+def test_preflight_refuses_a_plan_closer_than_its_clearance(wall):
+    from studykit import model
+    from studykit.errors import FlightError
+    from studykit.flight.checks import check_scene_clearance
+    from studykit.shot import Trajectory
+
+    # a straight flight at 5 m/s along x through the wall (x 36..44) at 20 m
+    t = np.linspace(0.0, 16.0, 17)
+    states = np.stack([model.hover_state([5.0 * ti, 20.0, 0.0]) for ti in t])
+    states[:, model.STATE.velocity] = (5.0, 0.0, 0.0)
+    traj = Trajectory(t=t, states=states, inputs=np.zeros((16, model.N_INPUT)), theta=5.0 * t, theta_rate=np.full(17, 5.0),
+                      progress_input=np.zeros(16), method="ang", shot=_shot(), stats={"scene_clearance_m": 4.0})
+    check_scene_clearance(traj)  # the plan names no scene: nothing to check against
+    with pytest.raises(FlightError, match=r"passes -?\d+\.\d+ m from 'wall' in scene 'walls', closer than the 4 m"):
+        check_scene_clearance(traj, scene=wall)

@@ -1,0 +1,171 @@
+"""Scene-aware planning benchmark (issue 12): ``python -m benchmarks planner_scene
+[--example-shots 60] [--scene-shots 12] [--methods ours,ours-cf,ang,lookat] [--workers 1]``.
+
+Shots: the example study's simulated shots with their true targets
+(:func:`benchmarks.batch.load_example_shots`) and the scene benchmark shots of
+``data/benchmarks-scene`` (:mod:`studykit.datasets.scene_shots`: straight references through
+buildings, targets occluded from part of the straight path), each in its example scene.
+Every method is planned scene-free and scene-aware (``plan(..., scene=...)``) with the default
+options (N = 100) and measured independently at 30 fps with open3d's exact distances
+(:mod:`studykit.metrics.scene`): minimum clearance, occluded share (reported over the shots
+whose keyframe views are unoccluded), framing error at the keyframes, fully-in-frame share,
+solve time. Writes ``reports/bench/planner_scene.csv`` (one row per method and mode) and
+``reports/bench/planner_scene_shots.csv`` (one row per shot, method and mode), rewritten
+after every shot, so an interrupted run keeps what it measured.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+import warnings
+
+import numpy as np
+import pandas as pd
+
+from . import write_csv
+
+__all__ = ["main", "measure_shot", "summarise"]
+
+_METHODS = ("ours", "ours-cf", "ang", "lookat")
+
+
+def _keyframe_framing(traj, fe) -> np.ndarray:
+    """Framing error (deg) at the frames closest to each keyframe's progress."""
+    from studykit.metrics import keyframe_knots
+
+    smp = traj.resample(30.0)
+    knots = keyframe_knots(traj)
+    idx = [int(np.argmin(np.abs(smp.theta - k))) for k in knots]
+    return fe.angle_deg[idx]
+
+
+def measure_shot(args) -> list[dict]:
+    """All methods, scene-free and scene-aware, on one shot: rows of measurements."""
+    shot, scene_name, methods = args
+    from studykit import metrics
+    from studykit import scene as scene_mod
+    from studykit.errors import StudykitError, StudykitWarning
+    from studykit.metrics import scene as ms
+    from studykit.planner import PlannerOptions, plan
+
+    scene = scene_mod.example(scene_name)
+    options = PlannerOptions()
+    kf_hidden = ms.keyframe_occlusion(shot, scene)
+    rows = []
+    for method in methods:
+        for mode in ("free", "scene"):
+            row = {"shot_id": shot.shot_id, "scene": scene_name, "kind": shot.metadata.get("kind", "example-study"),
+                   "method": method, "mode": mode, "keyframes_unoccluded": bool(np.all(kf_hidden <= ms.OCCLUDED_THRESHOLD))}
+            start, cpu = time.perf_counter(), time.process_time()
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", StudykitWarning)
+                    traj = plan(shot, method, options, scene=scene if mode == "scene" else None)
+            except StudykitError as exc:
+                row.update(success=False, error=f"{type(exc).__name__}: {exc}"[:300], plan_wall_s=time.perf_counter() - start)
+                rows.append(row)
+                continue
+            row.update(success=True, error="", plan_wall_s=time.perf_counter() - start, plan_cpu_s=time.process_time() - cpu,
+                       solve_time_s=traj.stats["solve_time_s"], solve_cpu_s=traj.stats["solve_cpu_s"],
+                       build_time_s=traj.stats.get("build_time_s", 0.0), iterations=traj.stats.get("iterations"),
+                       via_segments=len(traj.stats.get("scene_via_points") or {}), scene_remedy=traj.stats.get("scene_remedy"))
+            fe = metrics.framing_error(traj, 30.0)
+            vis = metrics.visibility(traj, 30.0)
+            kf = _keyframe_framing(traj, fe)
+            sc = ms.scene_summary(traj, scene, 30.0, fully_visible=vis.fully_visible)
+            row.update(framing_kf_median_deg=float(np.median(kf)), framing_kf_max_deg=float(np.max(kf)),
+                       framing_median_deg=fe.median_deg, visible_share=vis.share, **{k: v for k, v in sc.items() if k != "keyframes_unoccluded"})
+            rows.append(row)
+    return rows
+
+
+def summarise(detail: pd.DataFrame, clearance_m: float = 4.0) -> pd.DataFrame:
+    """One row per method and mode (see the module docstring)."""
+    out = []
+    for (method, mode), g in detail.groupby(["method", "mode"], sort=False):
+        ok = g[g["success"]]
+        unocc = ok[ok["keyframes_unoccluded"]]
+        kf_errors = ok["framing_kf_median_deg"].to_numpy() if len(ok) else np.array([np.nan])
+        out.append({
+            "method": method, "mode": mode, "shots": len(g), "success_rate": float(g["success"].mean()),
+            "shots_below_clearance": int((ok["min_clearance_m"] < clearance_m - 0.02).sum()) if len(ok) else 0,
+            "min_clearance_m": float(ok["min_clearance_m"].min()) if len(ok) else np.nan,
+            "occluded_pct_unoccluded_keyframes": 100 * float(unocc["occluded_share"].mean()) if len(unocc) else np.nan,
+            "shots_unoccluded_keyframes": len(unocc),
+            "occluded_pct_all": 100 * float(ok["occluded_share"].mean()) if len(ok) else np.nan,
+            "framing_kf_median_deg": float(np.nanmedian(kf_errors)),
+            "framing_kf_p95_deg": float(np.nanpercentile(kf_errors, 95)),
+            "visible_pct": 100 * float(ok["visible_share"].mean()) if len(ok) else np.nan,
+            "visible_unoccluded_pct": 100 * float(ok["visible_unoccluded_share"].mean()) if len(ok) else np.nan,
+            "solve_median_s": float(ok["solve_time_s"].median()) if len(ok) else np.nan,
+            "solve_cpu_median_s": float(ok["solve_cpu_s"].median()) if len(ok) else np.nan,
+            "plan_wall_median_s": float(ok["plan_wall_s"].median()) if len(ok) else np.nan,
+            "iterations_median": float(ok["iterations"].median()) if len(ok) else np.nan,
+        })
+    table = pd.DataFrame(out)
+    # the scene-aware / scene-free solve-time ratio on the shots both planned, per method
+    ratios = []
+    for _, r in table.iterrows():
+        g = detail[(detail["method"] == r["method"]) & detail["success"]]
+        both = g.pivot_table(index="shot_id", columns="mode", values="solve_time_s")
+        ratios.append(float((both["scene"] / both["free"]).median()) if {"scene", "free"} <= set(both.columns) and len(both.dropna()) else np.nan)
+    table["scene_free_solve_ratio_median"] = ratios
+    return table
+
+
+def main(argv: list[str] | None = None) -> pd.DataFrame:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks planner_scene")
+    parser.add_argument("--example-shots", type=int, default=60)
+    parser.add_argument("--scene-shots", type=int, default=12)
+    parser.add_argument("--methods", default=",".join(_METHODS))
+    parser.add_argument("--workers", type=int, default=1)
+    args, _ = parser.parse_known_args(argv)
+    from studykit.datasets import scene_shots
+
+    from .batch import load_example_shots
+
+    methods = tuple(m for m in args.methods.split(",") if m)
+    scene_tasks = [(s, s.scene, methods) for s in scene_shots.load()[: args.scene_shots]]
+    example_tasks = [(s, s.scene, methods) for s in load_example_shots(args.example_shots)] if args.example_shots > 0 else []
+    # interleaved, so that an interrupted run has measured both sets
+    tasks = [t for pair in zip(scene_tasks, example_tasks) for t in pair]
+    tasks += scene_tasks[len(example_tasks):] + example_tasks[len(scene_tasks):]
+    load0, wall0, cpu0 = os.getloadavg()[0], time.perf_counter(), time.process_time()
+    rows: list[dict] = []
+
+    def flush():
+        detail = pd.DataFrame(rows)
+        detail["load_1min_start"] = load0
+        write_csv(detail, "planner_scene_shots")
+        table = summarise(detail)
+        table["wall_s"] = time.perf_counter() - wall0
+        table["main_cpu_s"] = time.process_time() - cpu0
+        table["load_1min_start"], table["load_1min_end"] = load0, os.getloadavg()[0]
+        table["workers"] = args.workers
+        write_csv(table, "planner_scene")
+        return table
+
+    table = None
+    if args.workers > 1:
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        with ProcessPoolExecutor(args.workers) as pool:
+            futures = [pool.submit(measure_shot, t) for t in tasks]
+            for f in as_completed(futures):
+                rows += f.result()
+                table = flush()
+                print(f"{len(rows) // (2 * len(methods))}/{len(tasks)} shots", flush=True)
+    else:
+        for t in tasks:
+            rows += measure_shot(t)
+            table = flush()
+            print(f"{t[0].shot_id}: done ({len(rows) // (2 * len(methods))}/{len(tasks)})", flush=True)
+    with pd.option_context("display.width", 200, "display.max_columns", 30):
+        print(table.to_string(index=False))
+    return table
+
+
+if __name__ == "__main__":
+    main()
