@@ -132,7 +132,10 @@ class BuiltProblem:
         off = S + 4 * S * C
         weights = {name: P[off + i] for i, name in enumerate(spec.weight_names)}
         off += len(spec.weight_names)
-        normals = [[P[off + 3 * k + j] for j in range(3)] for k in range(4)]
+        # the safe-frame normals (right, left, top, bottom) have a structural zero each — side
+        # planes none along view y, top/bottom none along view z (terms.safe_frame_normals) —
+        # and leaving it out of the expressions makes the visibility term's derivatives cheaper
+        normals = [[0 if (j == 1 and k < 2) or (j == 2 and k >= 2) else P[off + 3 * k + j] for j in range(3)] for k in range(4)]
         off += N_NORMALS
         blocks = {}
         for name, size in spec.params:
@@ -167,14 +170,16 @@ class BuiltProblem:
 
         stage_exprs, self.stage_layout = self.table.stage_rows(st, midpoints)
         self.path_rows = sum(n for _, n in self.stage_layout)
-        h = ca.Function("h", [Xs_, Us_, P], [ca.vertcat(*stage_exprs) if stage_exprs else ca.SX(0, 1)])
+        h = ca.Function("h", [Xs_, Us_, P], [ca.vertcat(*stage_exprs) if stage_exprs else ca.SX(0, 1)], {"cse": True})
         st_term = stage(Xs_, None)
         term_exprs, self.terminal_layout = self.table.terminal_rows(st_term)
         hN = ca.Function("hN", [Xs_, P], [ca.vertcat(*term_exprs) if term_exprs else ca.SX(0, 1)])
         dense_exprs, self.dense_layout = self.table.dense_rows(st_term)
         self.dense_fn = ca.Function("dense", [Xs_, P], [ca.vertcat(*dense_exprs) if dense_exprs else ca.SX(0, 1)])
-        L_stage = ca.Function("L", [Xs_, Us_, P], [stage_cost])
-        L_term = ca.Function("LN", [Xs_, P], [terminal_cost])
+        # common subexpressions (the target in the view frame that framing and visibility
+        # both read, the position error of contour and lag) are computed once per stage
+        L_stage = ca.Function("L", [Xs_, Us_, P], [stage_cost], {"cse": True})
+        L_term = ca.Function("LN", [Xs_, P], [terminal_cost], {"cse": True})
         self.terms_fn = ca.Function("terms", [Xs_, Us_, P], [ca.vertcat(*values) if values else ca.SX(0, 1)])
         self.terminal_mask = terminal_mask
 
