@@ -14,7 +14,6 @@ and raises FlightError when the vehicle did not take it.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 
 import numpy as np
@@ -65,27 +64,20 @@ def _wait_stopped(link, timeout: float, speed_m_s: float = 0.2) -> None:
 def abort_hold(link, pilot_on_sticks: bool, event: Callable[[str], None], stop_timeout_s: float = 5.0) -> str:
     """Stop and hold where the vehicle stops; see the module docstring."""
     ap = link.autopilot
-    done = []
-    if ap.brake_mode != ap.hold_mode or ap.hold_in_offboard:
-        link.set_mode(ap.brake_mode, timeout=2.0)
-        event(f"mode {ap.brake_mode} set (abort)")
-        done.append(ap.brake_mode)
-        _wait_stopped(link, stop_timeout_s)
     target = ap.pilot_hold_mode if pilot_on_sticks else ap.hold_mode
-    if target != ap.brake_mode:
+    if ap.brake_mode == target:  # PX4: Hold stops and holds by itself
         link.set_mode(target, timeout=2.0)
-        if target == ap.offboard_mode and ap.hold_in_offboard:
-            pos = link.position()
-            yaw = link.yaw()
-            send_position_hold(link, pos.ned, yaw if yaw is not None else 0.0)
-            event(f"{target} hold where the vehicle stopped (NED {np.round(pos.ned, 2).tolist()} m)")
-            done.append(f"{target} hold")
-        else:
-            event(f"mode {target} set (hold)")
-            done.append(target)
-    return ", then ".join(done) if done else link.mode
-
-
-def heading_or_zero(link) -> float:
-    yaw = link.yaw()
-    return float(yaw) if yaw is not None and math.isfinite(yaw) else 0.0
+        event(f"mode {target} set (abort)")
+        return target
+    link.set_mode(ap.brake_mode, timeout=2.0)
+    event(f"mode {ap.brake_mode} set (abort)")
+    _wait_stopped(link, stop_timeout_s)
+    link.set_mode(target, timeout=2.0)
+    if target == ap.offboard_mode and ap.hold_in_offboard:
+        pos = link.position()
+        yaw = link.yaw()
+        send_position_hold(link, pos.ned, yaw if yaw is not None else 0.0)
+        event(f"{target} hold where the vehicle stopped (NED {np.round(pos.ned, 2).tolist()} m)")
+        return f"{ap.brake_mode}, then {target} hold"
+    event(f"mode {target} set (hold)")
+    return f"{ap.brake_mode}, then {target}"

@@ -324,3 +324,19 @@ def test_cli_dry_run_accepts_a_far_plan_without_fence_arguments(tmp_path, capsys
     args = parser.parse_args(["flight", "dry-run", str(csv_path), "--out", str(out), "--fence-radius", "150"])
     with pytest.raises(FlightError, match="geofence: the plan leaves the fence"):
         args.func(args)
+
+
+def test_dry_run_px4_abort_goes_to_hold(short_plan, tmp_path):
+    out = tmp_path / "px4-abort.jsonl"
+
+    def ctrl_c(tick):
+        if tick.phase == "plan" and tick.plan_t >= 1.0:
+            raise KeyboardInterrupt
+
+    from studykit.flight.dryrun import DryRunLink
+
+    with DryRunLink(out, autopilot="px4") as link:
+        result = replay(short_plan, link, on_tick=ctrl_c)
+    assert result.status == "aborted" and result.hold_mode == "AUTO.LOITER"
+    modes = [m for m in read_dry_run(out) if m.get("command") == mavlink.MAV_CMD_DO_SET_MODE]
+    assert (int(modes[-1]["param2"]) << 16 | int(modes[-1]["param3"]) << 24) == PX4_MODES["AUTO.LOITER"]
