@@ -71,9 +71,14 @@ def configure_guard(link, timeout_s: float = 0.5, gcs_timeout_s: float = 2.0) ->
     previous = read_params(link, wanted)
     missing = [k for k in wanted if k not in previous]
     now = {}
-    for name, value in wanted.items():
-        if name in previous:
-            now[name] = set_param(link, name, value)
+    try:
+        for name, value in wanted.items():
+            if name in previous:
+                now[name] = set_param(link, name, value)
+    except FlightError:
+        # Leave the vehicle as it was rather than half guarded.
+        restore_guard(link, GuardReport(wanted, {k: previous[k] for k in now}, now, missing))
+        raise
     return GuardReport(wanted, previous, now, missing)
 
 
