@@ -4,8 +4,8 @@
 - ``studykit render figures [--scene riverside] [--out-dir reports/figures]``: the frame
   strip and top-down map of two preview fly-bys past the water tower.
 
-``SCENE`` is an example name (``riverside``, ``oldtown``) or a scene file (CityJSON, glTF,
-3D Tiles, OBJ, PLY).
+``SCENE`` is an example name (``riverside``, ``oldtown``), ``city:SEED`` or a scene file
+(CityJSON, glTF, 3D Tiles, OBJ, PLY).
 """
 
 from __future__ import annotations
@@ -18,12 +18,15 @@ __all__ = ["register", "load_any_scene", "demo_shot", "demo_trajectories", "writ
 
 
 def load_any_scene(spec: str):
-    """An example scene by name, or a scene file by path."""
-    from ..scene import available_examples, example, load_scene
+    """The scene a reference names: an example name, ``city:SEED`` or a scene file
+    (:func:`studykit.scene.resolve`, the one grammar every command accepts)."""
+    from ..scene import resolve
 
-    if spec in available_examples():
-        return example(spec)
-    return load_scene(spec)
+    return resolve(spec, where="SCENE")
+
+
+def _antialias(text: str):
+    return text if text == "adaptive" else int(text)
 
 
 def _resolution(text: str) -> tuple[int, int]:
@@ -113,7 +116,8 @@ def register(subparsers) -> None:
     frame.add_argument("--pitch-deg", type=float, default=-20.0, help="pitch, negative looks down")
     frame.add_argument("--fov-deg", type=float, default=50.0, help="vertical field of view")
     frame.add_argument("--resolution", type=_resolution, default=(1280, 720), help="WIDTHxHEIGHT")
-    frame.add_argument("--antialias", type=int, default=1, help="rays per pixel side (1..4)")
+    frame.add_argument("--antialias", type=_antialias, default=1,
+                       help="rays per pixel side (1..4), or 'adaptive' (extra rays on edges only)")
     frame.add_argument("--no-shadows", action="store_true")
     frame.add_argument("--out", type=Path, required=True, help="PNG to write")
     frame.set_defaults(func=_cmd_frame)
