@@ -166,21 +166,26 @@ def open_editor_notebook(page, lab: LabServer, timeout_s: float = 240.0):
     # JupyterLab may ask to rebuild for a prebuilt extension of another package (dash): no
     dialog = page.locator(".jp-Dialog")
     page.add_locator_handler(dialog, lambda: dialog.get_by_role("button", name="Cancel").click())
-    page.goto(lab.notebook_url())
-    page.wait_for_selector(".jp-NotebookPanel .jp-Cell", timeout=60_000)
-    page.wait_for_function("() => window.jupyterapp && window.jupyterapp.shell.currentWidget"
-                           " && window.jupyterapp.shell.currentWidget.sessionContext"
-                           " && window.jupyterapp.shell.currentWidget.sessionContext.session"
-                           " && window.jupyterapp.shell.currentWidget.sessionContext.session.kernel"
-                           " && window.jupyterapp.shell.currentWidget.sessionContext.session.kernel.status === 'idle'",
-                           timeout=120_000)
-    page.evaluate("() => window.jupyterapp.commands.execute('notebook:run-all-cells')")
-    page.wait_for_selector("text=designed-litchi.csv", timeout=timeout_s * 1000)
-    editor = page.locator(".sk-editor").first
-    editor.scroll_into_view_if_needed()
-    page.wait_for_function(
-        "(el) => el.dataset.planStatus && el.dataset.planStatus.split(',').every(s => s.endsWith(':ok'))"
-        " && el.dataset.planVersion === el.dataset.stateVersion", arg=editor.element_handle(), timeout=120_000)
+    try:
+        page.goto(lab.notebook_url())
+        page.wait_for_selector(".jp-NotebookPanel .jp-Cell", timeout=60_000)
+        page.wait_for_function(
+            "() => { const w = window.jupyterapp && window.jupyterapp.shell.currentWidget;"
+            " const k = w && w.sessionContext && w.sessionContext.session && w.sessionContext.session.kernel;"
+            " return k && k.status === 'idle'; }", timeout=180_000)
+        page.evaluate("() => window.jupyterapp.commands.execute('notebook:run-all-cells')")
+        page.wait_for_selector("text=designed-litchi.csv", timeout=timeout_s * 1000)
+        editor = page.locator(".sk-editor").first
+        editor.scroll_into_view_if_needed()
+        page.wait_for_function(
+            "(el) => el.dataset.planStatus && el.dataset.planStatus.split(',').every(s => s.endsWith(':ok'))"
+            " && el.dataset.planVersion === el.dataset.stateVersion", arg=editor.element_handle(), timeout=120_000)
+    except Exception:
+        # what the page showed, for the person reading the failure
+        with contextlib.suppress(Exception):
+            page.screenshot(path=str(lab.root / "failure.png"))
+            print(f"screenshot of the failure: {lab.root / 'failure.png'}; server log: {lab.log}", file=sys.stderr)
+        raise
     return editor
 
 

@@ -235,7 +235,7 @@ function render({ model, el }) {
   function drawTraces(methods, stale) {
     tracesSvg.replaceChildren();
     const W = 560, panels = [["framing error \u00b0", "framing_deg", null], ["target visible", "visible", 1], ["up m", "up", null]];
-    const ph = 42, gap = 8, x0 = 70, x1 = W - 6;
+    const ph = 42, gap = 8, x0 = 84, x1 = W - 6;
     let tmax = 0;
     for (const p of Object.values(methods)) if (p.traces) tmax = Math.max(tmax, p.traces.t[p.traces.t.length - 1] || 0);
     if (tmax <= 0) { const t = s("text", { x: 8, y: 20, class: "sk-axis" }, tracesSvg); t.textContent = "traces appear when a plan is ready"; return; }
@@ -248,6 +248,7 @@ function render({ model, el }) {
       }
       if (!isFinite(lo)) return;
       if (key !== "up") lo = 0;
+      if (key === "framing_deg") hi = Math.max(hi, 1);  // a flat line near 0° is not a wiggle
       if (fixedMax !== null) hi = fixedMax;
       if (hi - lo < 1e-6) hi = lo + 1;
       s("rect", { x: x0, y: y0, width: x1 - x0, height: ph, class: "sk-panel" }, tracesSvg);
