@@ -194,3 +194,28 @@ def test_solver_stats_keep_zero_iterations_and_unknown_status(raw, expected):
 def test_progress_acceleration_bound_is_named_for_what_it_is():
     assert not hasattr(PlannerOptions(), "v_max")
     assert PlannerOptions(max_progress_acceleration=4.0).max_progress_acceleration == 4.0
+
+
+def test_hull_control_points_bound_the_motion_between_stages():
+    # within a stage every state entry is a degree-4 polynomial in τ: its values lie between
+    # the smallest and largest of its five Bernstein control points (the stage ends and the
+    # three of Stage.hull), and a norm stays below the largest control-point norm
+    import casadi as ca
+
+    from studykit.planner.stage import Stage
+
+    x, u = ca.SX.sym("x", NX), ca.SX.sym("u", NU)
+    st = Stage(x, u, 10, {}, {}, {}, {}, None)
+    controls = ca.Function("c", [x, u], [ca.horzcat(st.s, *[c.s for c in st.hull()], st.next_state)])
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        xv = rng.normal(size=NX)
+        xv[X.end_time] = rng.uniform(1.0, 30.0)  # stages of 0.1-3 s
+        uv = rng.normal(scale=50.0, size=NU)
+        cps = np.asarray(controls(xv, uv))  # (24, 5)
+        dt = xv[X.end_time] / 10
+        tau = np.linspace(0.0, dt, 41)
+        states = model.interpolate_stage(xv[X.state], uv[U.snap], tau)  # (41, 24)
+        assert np.all(states <= cps.max(axis=1) + 1e-9) and np.all(states >= cps.min(axis=1) - 1e-9)
+        speed = np.linalg.norm(states[:, model.STATE.velocity], axis=1)
+        assert speed.max() <= np.linalg.norm(cps[model.STATE.velocity], axis=0).max() + 1e-9
