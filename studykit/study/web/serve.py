@@ -68,7 +68,7 @@ def serve(definition_path: str | os.PathLike[str], db: str | os.PathLike[str], *
 
     definition = load_definition(definition_path)
     db = Path(db)
-    templates = templates_env(app_kwargs.pop("assets", None), compile_all=True)
+    templates = templates_env(app_kwargs.get("assets"), compile_all=True)
     _preload_uvicorn()
 
     def run_worker(sock: socket.socket | None) -> None:
