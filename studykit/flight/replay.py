@@ -53,7 +53,7 @@ from .holds import abort_hold, end_hold
 from .link import MULTIROTOR_TYPES, PX4, Link, LinkBase
 from .log import FlightLog, FlightRecorder
 from .options import ReplayOptions, ReplayResult, TickInfo
-from .params import read_envelope
+from .params import read_envelope, read_params
 from .preflight import PreflightReport, fit_plan
 from .setpoints import (
     SetpointStream,
@@ -192,6 +192,10 @@ class _Replay:
         first = self.stream.row(0)
         if opts.gimbal:
             self.protocol = link.detect_gimbal(first["gimbal_pitch"], first["gimbal_yaw"])
+            if self._talks_params and link.gimbal_frame is None and veh.autopilot.key == "ardupilot":
+                # How the mount reports (a servo mount: body frame), also when limits are not read.
+                mount = read_params(link, ["MNT1_TYPE"]).get("MNT1_TYPE")
+                link.gimbal_frame = "body" if mount is not None and int(mount) == 1 else None
             if opts.request_streams and self._talks_params:
                 self.streams = request_streams(link, GIMBAL_RATES_HZ[self.protocol], self.streams)
         self.meta["gimbal_protocol"] = self.protocol
