@@ -78,19 +78,32 @@ def current_keyframe(info: FrameInfo):
 def _blend_line(img, p0, p1, color, thickness, alpha, dashed: bool = False, dash_px: int = 10) -> None:
     import cv2
 
-    layer = img.copy()
     p0 = np.asarray(p0, float)
     p1 = np.asarray(p1, float)
+    # only the strip around the line is blended (a whole-frame copy and blend per line cost
+    # ~20 ms at 720p); pixels outside it would blend with themselves and stay as they are
+    h, w = img.shape[:2]
+    pad = int(thickness) + 2
+    x0 = max(int(math.floor(min(p0[0], p1[0]))) - pad, 0)
+    y0 = max(int(math.floor(min(p0[1], p1[1]))) - pad, 0)
+    x1 = min(int(math.ceil(max(p0[0], p1[0]))) + pad + 1, w)
+    y1 = min(int(math.ceil(max(p0[1], p1[1]))) + pad + 1, h)
+    if x0 >= x1 or y0 >= y1:
+        return
+    roi = img[y0:y1, x0:x1]
+    layer = roi.copy()
+    segments = []
     if dashed:
         length = float(np.linalg.norm(p1 - p0))
         n = max(1, int(length // dash_px))
         for k in range(0, n, 2):
-            a = p0 + (p1 - p0) * (k / n)
-            b = p0 + (p1 - p0) * (min(k + 1, n) / n)
-            cv2.line(layer, _pt(a), _pt(b), color, thickness, cv2.LINE_AA)
+            segments.append((p0 + (p1 - p0) * (k / n), p0 + (p1 - p0) * (min(k + 1, n) / n)))
     else:
-        cv2.line(layer, _pt(p0), _pt(p1), color, thickness, cv2.LINE_AA)
-    np.copyto(img, (img * (1 - alpha) + layer * alpha + 0.5).astype(np.uint8))
+        segments.append((p0, p1))
+    for a, b in segments:
+        (ax, ay), (bx, by) = _pt(a), _pt(b)
+        cv2.line(layer, (ax - x0, ay - y0), (bx - x0, by - y0), color, thickness, cv2.LINE_AA)
+    np.copyto(roi, (roi * np.float32(1 - alpha) + layer * np.float32(alpha) + np.float32(0.5)).astype(np.uint8))
 
 
 def _pt(p) -> tuple[int, int]:
