@@ -312,44 +312,54 @@ def _summarise(per_shot, replans, order):
 
 
 def main(argv: list[str] | None = None) -> int:
-    import pandas as pd
-
     from . import write_csv
 
     parser = argparse.ArgumentParser(prog="python -m benchmarks planner", description=__doc__)
-    parser.add_argument("--n-shots", type=int, default=None, help="only the first K benchmark shots")
+    parser.add_argument("--n-shots", type=int, default=None, help="only the first K benchmark shots (0: skip them)")
     parser.add_argument("--study-shots", type=int, default=60, help="example-study shots (default all 60; 0: skip)")
     parser.add_argument("--N", type=int, default=100, help="horizon (default 100)")
     parser.add_argument("--solver", default="ipopt", choices=["ipopt", "fatrop"])
     parser.add_argument("--ours-init", default="guess", choices=["guess", "ang"])
     args, _ = parser.parse_known_args(argv)
+    if args.n_shots != 0:
+        _benchmark_set(args, write_csv)
+    if args.study_shots:
+        _study(args, write_csv)
+    return 0
+
+
+def _show():
+    import pandas as pd
+
+    return pd.option_context("display.width", 250, "display.max_columns", 40, "display.float_format", "{:.3g}".format)
+
+
+def _benchmark_set(args, write_csv) -> None:
     start, cpu_start = time.perf_counter(), time.process_time()
     per_shot, table = run(args.n_shots, args.N, args.solver, args.ours_init)
     table = _machine_columns(table, cpu_start)
-    def show():
-        return pd.option_context("display.width", 250, "display.max_columns", 40, "display.float_format", "{:.3g}".format)
-
-    with show():
+    with _show():
         print(table.to_string(index=False))
     failed = per_shot[~per_shot["success"]]
     for _, r in failed.iterrows():
         print(f"FAILED {r['shot_id']} {r['method']}: {r.get('error', '')}")
     path = write_csv(table, "planner")
     print(f"wrote {path} ({len(per_shot)} plans in {time.perf_counter() - start:.0f} s)")
-    if args.study_shots:
-        start, cpu_start = time.perf_counter(), time.process_time()
-        per_plan, replans, study = run_study(args.study_shots, args.N, args.solver)
-        study = _machine_columns(study, cpu_start)
-        with show():
-            print(study.to_string(index=False))
-        for frame in (per_plan, replans):
-            if "error" in frame:
-                for _, r in frame[~frame["success"]].iterrows():
-                    print(f"FAILED {r['shot_id']} {r.get('method', 'ours re-plan')}: {r.get('error', '')}")
-        path = write_csv(study, "planner_study")
-        write_csv(per_plan, "planner_study_plans")
-        print(f"wrote {path} ({len(per_plan)} plans in {time.perf_counter() - start:.0f} s)")
-    return 0
+
+
+def _study(args, write_csv) -> None:
+    start, cpu_start = time.perf_counter(), time.process_time()
+    per_plan, replans, study = run_study(args.study_shots, args.N, args.solver)
+    study = _machine_columns(study, cpu_start)
+    with _show():
+        print(study.to_string(index=False))
+    for frame in (per_plan, replans):
+        if "error" in frame:
+            for _, r in frame[~frame["success"]].iterrows():
+                print(f"FAILED {r['shot_id']} {r.get('method', 'ours re-plan')}: {r.get('error', '')}")
+    path = write_csv(study, "planner_study")
+    write_csv(per_plan, "planner_study_plans")
+    print(f"wrote {path} ({len(per_plan)} plans in {time.perf_counter() - start:.0f} s)")
 
 
 if __name__ == "__main__":

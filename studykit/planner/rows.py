@@ -189,8 +189,12 @@ def base_rows() -> tuple[PathRow, ...]:
     """The planner's own rows (see the module docstring), in the order the NLP uses."""
     import casadi as ca
 
-    L = lambda name: (lambda ctx: getattr(ctx.limits, name))  # noqa: E731 - a table of lookups
-    step = lambda ctx: ctx.options.max_angle_change  # noqa: E731
+    def L(name):  # a vehicle limit by name
+        return lambda ctx: getattr(ctx.limits, name)
+
+    def step(ctx):
+        return ctx.options.max_angle_change
+
     return (
         PathRow("speed", lambda st: ca.sumsqr(st.state("velocity")), upper=lambda c: c.k * c.limits.max_speed,
                 squared=True, hull=True, unit="m/s"),

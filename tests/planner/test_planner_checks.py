@@ -18,7 +18,7 @@ from studykit import Keyframe, Shot, Target, Trajectory, geometry, metrics, mode
 from studykit.model import VehicleLimits
 from studykit.errors import PlanningError, StudykitWarning
 from studykit.framing import reference
-from studykit.planner import PlannerOptions, ProblemInstance, checks, plan, terms
+from studykit.planner import PlannerOptions, ProblemInstance, checks, plan
 from studykit.planner import unframeable_keyframes
 
 FOV = math.radians(50.0)
