@@ -133,3 +133,16 @@ def test_guard_is_set_and_restored(make_sim):
         assert sim.params["GUID_TIMEOUT"] == 0.5 and sim.params["FS_GCS_ENABLE"] == 7
         assert restore_guard(link, report) == []
         assert sim.params["GUID_TIMEOUT"] == 3.0 and sim.params["FS_GCS_ENABLE"] == 0
+
+
+_angle = st.floats(-0.6, 0.6)
+
+
+@settings(max_examples=40, deadline=None)
+@given(roll=_angle, pitch=_angle, yaw=st.floats(-3.1, 3.1), cam_pitch=st.floats(-1.4, 0.4), cam_yaw=st.floats(-3.1, 3.1))
+def test_body_frame_report_round_trips_to_the_camera(roll, pitch, yaw, cam_pitch, cam_yaw):
+    vehicle = [[roll, pitch, yaw]]
+    body = body_angles(vehicle, [[0.0, cam_pitch, cam_yaw]])
+    got_yaw, got_pitch = camera_angles(vehicle, body, "body")
+    assert got_pitch[0] == pytest.approx(cam_pitch, abs=1e-9)
+    assert math.remainder(got_yaw[0] - cam_yaw, 2 * math.pi) == pytest.approx(0.0, abs=1e-9)
