@@ -10,7 +10,8 @@ are the same bit for bit with any number of workers.
 Processes start with ``spawn`` (never ``fork``: open3d's and the shading kernels' thread
 pools do not survive a fork), so a script that renders with workers must guard its top level
 with ``if __name__ == "__main__":``. The pool is kept for the next clip of the same scene
-(the survey renders many) and closed by :func:`close_workers` or at exit.
+(the survey renders many) and closed after ``_IDLE_CLOSE_S`` seconds without a clip, by
+:func:`close_workers` or at exit (so an idle notebook does not hold the workers' memory).
 """
 
 from __future__ import annotations
@@ -36,6 +37,8 @@ __all__ = ["default_workers", "render_poses", "close_workers"]
 # Below this many primary rays in a clip (about 20 frames of 720p) starting processes costs
 # more than it saves, and an automatic worker count renders in this process.
 _MIN_PARALLEL_RAYS = 20_000_000
+# Seconds an unused pool waits for the next clip before its workers exit.
+_IDLE_CLOSE_S = 30.0
 
 
 def default_workers() -> int:
@@ -91,11 +94,18 @@ class _Pool:
 
 
 _POOL: list[_Pool] = []
-_POOL_LOCK = threading.Lock()
+_POOL_LOCK = threading.RLock()
+_IDLE_TIMER: list[threading.Timer] = []
+
+
+def _cancel_idle_timer() -> None:
+    while _IDLE_TIMER:
+        _IDLE_TIMER.pop().cancel()
 
 
 def _pool(scene: Scene, workers: int) -> _Pool:
     with _POOL_LOCK:
+        _cancel_idle_timer()
         if _POOL and _POOL[0].serves(scene, workers):
             return _POOL[0]
         close_workers()
@@ -104,10 +114,22 @@ def _pool(scene: Scene, workers: int) -> _Pool:
         return pool
 
 
+def _release() -> None:
+    """A clip is done: close the pool unless another clip wants it soon."""
+    with _POOL_LOCK:
+        _cancel_idle_timer()
+        timer = threading.Timer(_IDLE_CLOSE_S, close_workers)
+        timer.daemon = True
+        _IDLE_TIMER.append(timer)
+        timer.start()
+
+
 def close_workers() -> None:
     """Stop the worker processes kept for the last clip's scene (if any)."""
-    while _POOL:
-        _POOL.pop().close()
+    with _POOL_LOCK:
+        _cancel_idle_timer()
+        while _POOL:
+            _POOL.pop().close()
 
 
 atexit.register(close_workers)
@@ -157,3 +179,4 @@ def render_poses(scene: Scene, poses: Sequence, options: dict[str, Any], workers
     finally:
         for fut in pending:
             fut.cancel()
+        _release()
