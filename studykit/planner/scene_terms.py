@@ -22,7 +22,8 @@ With ``plan(shot, method, options, scene=...)``:
 
   (δ = ``occlusion_distance_m``; with σ_occ = 0.05 a sample 1 m inside the δ band of 2 m
   costs as much per stage as 10 m of path deviation). The term is left out of shots whose
-  reference path sees the target with every line of sight at least δ + 3 m clear.
+  reference path always sees the target (no point of it with more than 20 % of the target's
+  samples hidden, lines of sight ≥ 3 m from the scene): there it could only cost solve time.
 * **reference** — via-points from :func:`studykit.framing.route.collision_free_via` where the
   chord-length spline would pass closer than the clearance; the keyframes stay knots.
 
@@ -56,8 +57,9 @@ _GRID_MARGIN_M = 20.0
 # spacing on the example scenes (p95 0.1 m): the NLP asks for this much more per m of spacing.
 _PAD_PER_SPACING = 0.25
 _SIGHT_SAMPLES = 4
-# The occlusion term is left out when every line of sight of the reference path is this much
-# farther than occlusion_distance_m from the scene (m): it could only cost solve time.
+# The occlusion term is left out when the reference path sees the target with no more than
+# this share hidden anywhere and its lines of sight stay this far (m) from the scene.
+_OCCLUDED_SHARE = 0.2
 _SIGHT_FREE_MARGIN_M = 3.0
 # Tolerance (m) of the exact check (open3d works in float32).
 _EXACT_TOL_M = 0.02
@@ -145,20 +147,44 @@ def prepare(shot: Shot, method, options, scene) -> tuple[Shot, tuple, dict]:
             grid = grid2
     name = getattr(method, "name", method)
     occlusion = name in options.occlusion_methods and name != "ang" and options.w_occlusion > 0 and shot.has_targets
-    if occlusion and _sight_clear_along_reference(shot, scene, via) > options.occlusion_distance_m + _SIGHT_FREE_MARGIN_M:
-        occlusion = False  # nothing near any line of sight of the reference: the term could only cost time
+    if occlusion and not _reference_occluded(shot, scene, via):
+        occlusion = False  # the reference path always sees the target: the term could only cost time
     ext = SceneExtension(grid, options.clearance_m, pad, occlusion, options.occlusion_distance_m)
     return shot, (ext,), via
 
 
-def _sight_clear_along_reference(shot: Shot, scene, via) -> float:
-    """Smallest exact clearance (m) of the lines of sight from the reference path to the
-    interpolated target, at 64 points of the path."""
+def _reference_occluded(shot: Shot, scene, via, n: int = 24) -> bool:
+    """Does another object hide the target (as :func:`studykit.metrics.scene.occlusion`
+    counts it) from any of ``n`` points of the reference path, or do its lines of sight come
+    within occlusion range of the scene? (Exact ray casts on the scene.)"""
+    from ..scene.distance import sight_clearance
+
     r = reference.route(shot, via)
-    theta = np.linspace(0.0, r.length, 64)
+    theta = np.linspace(0.0, r.length, n)
     cams = reference.path_spline(shot, r)(theta)
     tgt = reference.target_spline(shot, knots=r.keyframe_knots)(theta)
-    return float(np.min(sd.sight_clearance(scene, cams, tgt[:, 0:3], tgt[:, 3], n=16, stop_m=1.5)))
+    hidden = _hidden_fraction(scene, cams, tgt)
+    if np.any(hidden > _OCCLUDED_SHARE):
+        return True
+    return bool(np.min(sight_clearance(scene, cams, tgt[:, 0:3], tgt[:, 3], n=16)) < _SIGHT_FREE_MARGIN_M)
+
+
+def _hidden_fraction(scene, cams: np.ndarray, tgt: np.ndarray) -> np.ndarray:
+    """Share of each target cylinder's surface samples hidden behind another object (the
+    same test as the metric, on fewer samples: 12 around × 3 heights)."""
+    from ..geometry import cylinder_surface_points
+
+    out = np.zeros(len(cams))
+    for i in range(len(cams)):
+        c, rad, h = tgt[i, 0:3], tgt[i, 3], tgt[i, 4]
+        pts = cylinder_surface_points(c, rad, h, n_around=12, n_height=3, n_rings=1)
+        ray = pts - cams[i]
+        length = np.linalg.norm(ray, axis=1)
+        hits = scene.cast(np.broadcast_to(cams[i], pts.shape), ray)
+        q = np.where(hits.hit[:, None], hits.point, c)
+        own = (np.hypot(q[:, 0] - c[0], q[:, 2] - c[2]) <= rad + 0.5) & (np.abs(q[:, 1] - c[1]) <= h / 2 + 0.5)
+        out[i] = float(np.mean((hits.distance < length - 0.5) & ~own))
+    return out
 
 
 def exact_clearance(traj: Trajectory, scene, samples_per_stage: int = 4) -> dict:
