@@ -122,3 +122,21 @@ def test_preflight_refuses_a_plan_closer_than_its_clearance(wall):
     check_scene_clearance(traj)  # the plan names no scene: nothing to check against
     with pytest.raises(FlightError, match=r"passes -?\d+\.\d+ m from 'wall' in scene 'walls', closer than the 4 m"):
         check_scene_clearance(traj, scene=wall)
+
+
+@pytest.mark.slow
+def test_scene_benchmark_shots_are_what_their_generator_says():
+    from studykit import scene as scene_mod
+    from studykit.datasets import scene_shots
+
+    shots = scene_shots.load()
+    assert len(shots) >= 12
+    kinds = [s.metadata["kind"] for s in shots]
+    assert kinds.count("through") >= 6 and kinds.count("occluded") >= 6
+    world = scene_mod.example("oldtown")
+    for s in (s for s in shots if s.scene == "oldtown"):
+        # every keyframe at least 6 m clear; a 'through' shot's straight line enters geometry
+        assert sd.signed_distance(world, s.positions).min() >= 6.0
+        line = s.positions[0] + np.linspace(0, 1, 41)[:, None] * (s.positions[1] - s.positions[0])
+        if s.metadata["kind"] == "through":
+            assert sd.signed_distance(world, line).min() < 0
