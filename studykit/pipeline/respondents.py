@@ -5,10 +5,11 @@ The chain: notebook 05 writes the study definition (items, clips, left/right pla
 :func:`answer_survey` starts the survey app (:func:`studykit.study.create_app`) in-process with
 a fresh SQLite file and drives it with an HTTP test client, exactly as browsers would drive the
 JSON API: each respondent consents and gives demographics (``POST /api/participants``; the app
-assigns the questionnaire and the item order), then for each item fetches the left clip
-(``GET /p/<token>/clip/<item>/left``), recognises which method's clip it is by its first
-bytes — the viewer "watches" what the server sends, it is never told the placement — and
-answers 1–5 (``POST /api/p/<token>/answers/<item>``). The admin export
+assigns the questionnaire, the item order and the left/right placement), then for each item
+fetches both clips (``GET /p/<token>/clip/<item>/left|right``, which redirect to the media;
+the first 64 KB by an HTTP range, once per media URL like a browser cache) and recognises the
+item and which side shows which method by their content — the viewer "watches" what the
+server sends, it is never told the placement — and answers 1–5 (``POST /api/p/<token>/answers/<item>``). The admin export
 (``GET /admin/export.csv``) is then what notebook 06 analyses. Tokens, items and placements are
 therefore the survey's own.
 
@@ -95,11 +96,11 @@ async def _drive(app, definition, admin_token, n_respondents, preference, partic
     # one generator per respondent, and each item's noise drawn in the definition's order, so
     # that the answers do not depend on the (random) tokens, item orders or placements
     people = []
-    for i, child in enumerate(np.random.SeedSequence(seed).spawn(n_respondents)):
+    for child in np.random.SeedSequence(seed).spawn(n_respondents):
         rng = np.random.default_rng(child)
         people.append((rng, simulated_respondent(rng, participant_sd=participant_sd, experience_share=experience_share)))
 
-    async def fetch_ok(response, what: str, ok=(200,)):
+    def fetch_ok(response, what: str, ok=(200,)):
         if response.status_code not in ok:
             raise SurveyError(f"answer_survey: {what} gave {response.status_code}: {response.text[:300]}")
         return response
@@ -112,11 +113,11 @@ async def _drive(app, definition, admin_token, n_respondents, preference, partic
             url_id = entry["id"]
             shown = []
             for side in ("left", "right"):
-                where = await fetch_ok(await client.get(f"/p/{p['token']}/clip/{url_id}/{side}"),
+                where = fetch_ok(await client.get(f"/p/{p['token']}/clip/{url_id}/{side}"),
                                        f"the {side} clip of {url_id}", (200, 206, 302, 303, 307))
                 url = where.headers.get("location") or str(where.url)
                 if url not in cache:
-                    media = where if where.status_code in (200, 206) else await fetch_ok(
+                    media = where if where.status_code in (200, 206) else fetch_ok(
                         await client.get(url, headers={"range": f"bytes=0-{PREVIEW_BYTES - 1}"}), f"clip {url}", (200, 206))
                     cache[url] = media.content[:PREVIEW_BYTES]
                 shown.append(cache[url])
@@ -126,18 +127,18 @@ async def _drive(app, definition, admin_token, n_respondents, preference, partic
             item_id, left = seen
             answer = simulated_answer(None, _preference_of(preference, questionnaire, items[item_id].baseline),
                                       person["shift"], ours_right=left != reference, noise=noise[item_id])
-            await fetch_ok(await client.post(f"/api/p/{p['token']}/answers/{url_id}", json={"answer": answer}),
+            fetch_ok(await client.post(f"/api/p/{p['token']}/answers/{url_id}", json={"answer": answer}),
                            f"answering {url_id}")
             bar.update(1)
         return len(p["items"])
 
     async with app.router.lifespan_context(app):
         transport = httpx.ASGITransport(app=app)
-        async with httpx.AsyncClient(transport=transport, base_url="http://survey.local", ) as client:
+        async with httpx.AsyncClient(transport=transport, base_url="http://survey.local") as client:
             joined = []
             for rng, person in people:  # one after the other: the app assigns questionnaires in turn
                 age = max(person["age"], definition.min_age)  # the survey takes adults only
-                r = await fetch_ok(await client.post("/api/participants", json={
+                r = fetch_ok(await client.post("/api/participants", json={
                     "consent": True, "age": age, "gender": person["gender"], "experience": person["experience"]}),
                     "POST /api/participants", (201,))
                 joined.append(r.json())
@@ -149,7 +150,7 @@ async def _drive(app, definition, admin_token, n_respondents, preference, partic
                 done = await asyncio.gather(*(take_part(client, people[i][0], people[i][1], joined[i], bar) for i in chunk))
                 n_answers += sum(done)
             bar.close()
-            export = await fetch_ok(await client.get("/admin/export.csv", headers={"authorization": f"Bearer {admin_token}"}),
+            export = fetch_ok(await client.get("/admin/export.csv", headers={"authorization": f"Bearer {admin_token}"}),
                                     "the admin export")
     return export.text, n_answers
 
