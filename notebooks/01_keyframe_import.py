@@ -67,7 +67,7 @@ people
 # %% [markdown]
 # ## Keyframes over the scene
 # One panel per shot (the first 12 of each scene): the keyframe cameras from above in their
-# order, each with its view direction, and the targets it frames.
+# order, each with its view direction (the targets are identified in step 2).
 
 # %%
 scenes = workflow.load_scenes(table["scene"])

@@ -291,7 +291,9 @@ def keyframe_maps_figure(scene, shots, *, columns: int = 4, max_shots: int | Non
         ax.set_yticks([])
         ax.set_title(f"{s.shot_id} ({len(s.keyframes)} kf, {2 * half:.0f} m)", fontsize=7, pad=2)
     more = f"; the first {len(shown)} of {len(shots)} shots" if len(shown) < len(shots) else ""
-    fig.suptitle(title or f"Keyframes from above: position, view direction (arrow), target (yellow){more}",
+    with_targets = any(kf.target is not None for s in shown for kf in s.keyframes)
+    fig.suptitle(title or (f"Keyframes from above: position, view direction (arrow)"
+                           f"{', target (yellow)' if with_targets else ' (targets are identified in step 2)'}{more}"),
                  fontsize=9)
     fig.tight_layout()
     return fig
