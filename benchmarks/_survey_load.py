@@ -94,9 +94,12 @@ class ServerProcess:
         """The pid of the supervisor's worker (the process that serves), once it is up."""
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
-            children = Path(f"/proc/{self.proc.pid}/task/{self.proc.pid}/children").read_text().split()
-            if children:
-                return int(children[0])
+            for child in Path(f"/proc/{self.proc.pid}/task/{self.proc.pid}/children").read_text().split():
+                try:  # the supervisor also keeps a standby ("survey-standby")
+                    if Path(f"/proc/{child}/comm").read_text().strip() == "survey-worker":
+                        return int(child)
+                except FileNotFoundError:
+                    continue
             time.sleep(0.005)
         raise RuntimeError("the survey supervisor has no worker")
 

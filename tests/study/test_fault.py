@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import threading
 import time
+from pathlib import Path
 
 import httpx
 import pytest
@@ -95,10 +96,14 @@ def test_a_killed_worker_is_reforked_and_a_killed_supervisor_takes_its_worker_al
         with httpx.Client(base_url=server.url) as client:
             token = client.post("/api/participants", json={"consent": True, "age": 30, "gender": "male",
                                                            "experience": "none"}).json()["token"]
+        children = Path(f"/proc/{server.proc.pid}/task/{server.proc.pid}/children").read_text().split()
+        names = {int(c): Path(f"/proc/{c}/comm").read_text().strip() for c in children}
+        assert sorted(names.values()) == ["survey-standby", "survey-worker"]
         first = server.kill_worker()
         server.wait_healthy(not_pid=first)
         second = server.worker_pid()
-        assert second != first
+        # the standby (app already built) took over; a new standby is forked behind it
+        assert second != first and names[second] == "survey-standby"
         with httpx.Client(base_url=server.url) as client:  # same database, same participant
             assert client.get(f"/api/p/{token}").status_code == 200
         server.kill()  # the supervisor: PR_SET_PDEATHSIG takes the worker with it
