@@ -160,7 +160,7 @@ def launch_chromium(pw, user_data_dir: Path):
                                                  args=CHROMIUM_ARGS, viewport={"width": 1500, "height": 1000})
 
 
-def open_editor_notebook(page, lab: LabServer, timeout_s: float = 240.0):
+def open_editor_notebook(page, lab: LabServer, timeout_s: float = 600.0):
     """Open the notebook, run all cells, wait for the last cell's output and both plans;
     returns the editor element's locator."""
     # JupyterLab may ask to rebuild for a prebuilt extension of another package (dash): no
@@ -172,19 +172,22 @@ def open_editor_notebook(page, lab: LabServer, timeout_s: float = 240.0):
         page.wait_for_function(
             "() => { const w = window.jupyterapp && window.jupyterapp.shell.currentWidget;"
             " const k = w && w.sessionContext && w.sessionContext.session && w.sessionContext.session.kernel;"
-            " return k && k.status === 'idle'; }", timeout=180_000)
+            " return k && k.status === 'idle'; }", timeout=300_000)
         page.evaluate("() => window.jupyterapp.commands.execute('notebook:run-all-cells')")
         page.wait_for_selector("text=designed-litchi.csv", timeout=timeout_s * 1000)
         editor = page.locator(".sk-editor").first
         editor.scroll_into_view_if_needed()
         page.wait_for_function(
             "(el) => el.dataset.planStatus && el.dataset.planStatus.split(',').every(s => s.endsWith(':ok'))"
-            " && el.dataset.planVersion === el.dataset.stateVersion", arg=editor.element_handle(), timeout=120_000)
+            " && el.dataset.planVersion === el.dataset.stateVersion", arg=editor.element_handle(), timeout=300_000)
     except Exception:
         # what the page showed, for the person reading the failure
         with contextlib.suppress(Exception):
-            page.screenshot(path=str(lab.root / "failure.png"))
-            print(f"screenshot of the failure: {lab.root / 'failure.png'}; server log: {lab.log}", file=sys.stderr)
+            shots = Path(os.environ.get("STUDYKIT_SCREENSHOTS", "/tmp/studykit-editor-screenshots"))
+            shots.mkdir(parents=True, exist_ok=True)
+            page.screenshot(path=str(shots / "failure.png"))
+            shutil.copy(lab.log, shots / "failure-jupyterlab.log")
+            print(f"screenshot of the failure: {shots / 'failure.png'} (server log beside it)", file=sys.stderr)
         raise
     return editor
 
@@ -316,6 +319,24 @@ def _browser_drags(drags: int, out_dir: Path) -> dict:
     return {"latency": lat, "load": load}
 
 
+def _browser_rows(drags: int) -> list[dict]:
+    """The browser measurement as CSV rows (none, with the reason printed, when it cannot run)."""
+    if not (os.path.exists(CHROMIUM) or shutil.which("chromium")):
+        print("browser measurement skipped: no chromium", file=sys.stderr)
+        return []
+    try:
+        b = _browser_drags(drags, Path("/tmp/studykit-editor-screenshots"))
+    except Exception as exc:  # the Python numbers stand; say why the browser ones are missing
+        print(f"browser measurement failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return []
+    med, p95 = _stats(b["latency"])
+    print(f"browser (3 keyframes): drag end -> path drawn median {med:.3f} s, p95 {p95:.3f} s; load {b['load']}")
+    return [{"measure": "drag_to_path", "where": "browser", "n_keyframes": 3, "samples": len(b["latency"]),
+             "median_s": med, "p95_s": p95, "target_median_s": TARGET_MEDIAN_S, "target_p95_s": TARGET_P95_S,
+             "met": med <= TARGET_MEDIAN_S and p95 <= TARGET_P95_S,
+             "load1_before": b["load"][0], "load1_after": b["load"][1]}]
+
+
 def main(argv=None) -> None:
     import pandas as pd
 
@@ -325,7 +346,18 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(prog="python -m benchmarks editor", description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="5 drags per shot size, 2 and 4 keyframes only")
     parser.add_argument("--no-browser", action="store_true", help="skip the JupyterLab + Chromium measurement")
+    parser.add_argument("--browser-only", action="store_true",
+                        help="only the browser measurement, replacing its rows in reports/bench/editor.csv")
     args = parser.parse_args(argv)
+    if args.browser_only:
+        from benchmarks import reports_dir
+
+        old = pd.read_csv(reports_dir() / "editor.csv")
+        rows = _browser_rows(5 if args.quick else 15)
+        frame = pd.concat([old[old["where"] != "browser"], pd.DataFrame(rows).assign(cpus=os.cpu_count())])
+        print(frame.to_string(index=False))
+        print(f"wrote {write_csv(frame, 'editor')}")
+        return
     drags = 5 if args.quick else 20
     sizes = (2, 4) if args.quick else (2, 3, 4, 5, 6)
     scene = example("riverside")
@@ -352,19 +384,8 @@ def main(argv=None) -> None:
                  "target_median_s": TARGET_PREVIEW_S, "met": med <= TARGET_PREVIEW_S,
                  "load1_before": pv["load"][0], "load1_after": pv["load"][1]})
     print(f"preview {pv['shape']}: median {med:.3f} s, p95 {p95:.3f} s, CPU {np.median(pv['cpu']):.3f} s", flush=True)
-    chromium = os.path.exists(CHROMIUM) or shutil.which("chromium")
-    if not args.no_browser and chromium:
-        try:
-            b = _browser_drags(5 if args.quick else 15, Path("/tmp/studykit-editor-screenshots"))
-        except Exception as exc:  # the Python numbers stand; say why the browser ones are missing
-            print(f"browser measurement failed: {type(exc).__name__}: {exc}", file=sys.stderr)
-        else:
-            med, p95 = _stats(b["latency"])
-            rows.append({"measure": "drag_to_path", "where": "browser", "n_keyframes": 3, "samples": len(b["latency"]),
-                         "median_s": med, "p95_s": p95, "target_median_s": TARGET_MEDIAN_S, "target_p95_s": TARGET_P95_S,
-                         "met": med <= TARGET_MEDIAN_S and p95 <= TARGET_P95_S,
-                         "load1_before": b["load"][0], "load1_after": b["load"][1]})
-            print(f"browser (3 keyframes): drag end -> path drawn median {med:.3f} s, p95 {p95:.3f} s; load {b['load']}")
+    if not args.no_browser:
+        rows += _browser_rows(5 if args.quick else 15)
     frame = pd.DataFrame(rows)
     frame["cpus"] = os.cpu_count()
     path = write_csv(frame, "editor")

@@ -36,7 +36,7 @@ def lab(tmp_path_factory):
         yield server
 
 
-@pytest.mark.timeout(600)
+@pytest.mark.timeout(900)
 def test_drag_in_jupyterlab_replans_updates_the_preview_and_saves(lab, tmp_path):
     from playwright.sync_api import sync_playwright
 

@@ -49,7 +49,7 @@ def test_a_newer_edit_supersedes_a_running_solve_and_its_result_is_dropped(make_
             release.wait(30)
         return real(version, s, method, *args)
 
-    monkeypatch.setattr("studykit.editor.editor.plan_capturing", slow)
+    monkeypatch.setattr("studykit.editor._background.plan_capturing", slow)
     ed.nudge(1, d_north_m=5.0)
     assert inside.wait(30)
     ed.nudge(1, d_east_m=5.0)
@@ -260,3 +260,18 @@ def test_worker_runs_only_the_newest_payload_after_the_debounce():
     finally:
         w.close()
         w.join(5)
+
+
+def test_a_failing_plan_job_ends_the_wait_with_its_error(make_editor, shot, monkeypatch):
+    ed = make_editor(shot)
+    ed.wait()
+
+    def broken(*args):
+        raise RuntimeError("solver exploded")
+
+    monkeypatch.setattr("studykit.editor._background.plan_capturing", broken)
+    ed.nudge(0, d_up_m=1.0)
+    plans = ed.wait(30)
+    assert plans == {"ours": None, "ang": None}
+    assert "RuntimeError: solver exploded" in ed.plan_errors["ours"]
+    assert any("solver exploded" in w.message and w.keyframe is None for w in ed.warnings)
