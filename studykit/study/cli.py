@@ -85,8 +85,8 @@ def register(subparsers) -> argparse.ArgumentParser:
     serve.add_argument("--access-log", action=argparse.BooleanOptionalAction, default=False,
                        help="log every request (off by default: URLs contain participant tokens)")
     serve.add_argument("--supervise", action=argparse.BooleanOptionalAction, default=True,
-                       help="serve from a worker process that a supervisor re-forks at once when it dies "
-                            "(default; --no-supervise: one process)")
+                       help="a supervisor keeps a worker serving and a standby that takes over at once "
+                            "when the worker dies (default; --no-supervise: one process)")
     serve.set_defaults(func=_serve)
 
     export = sub.add_parser("export", help="write the long-format response CSV the analysis reads")
