@@ -12,7 +12,7 @@ ArduPilot Copter personality with its default parameters):
   end's hold over 10 s of the vehicle's time (altitude within 0.5 m, position within 1 m);
 - every abort path (Ctrl-C, tracking error, link loss, autopilot freeze, companion freeze)
   on one shot, with its hold numbers;
-- on the first shots, yaw-rate feed-forward (type_mask 0) against the default (2048);
+- on the first shots, without yaw-rate feed-forward (type_mask 2048) against the default (0);
 - one 60 s orbit in real time for the setpoint jitter (p95 of ``|period - 50 ms|``).
 
 Each row carries the wall time, the CPU time of this process and its children, and the load
@@ -96,7 +96,7 @@ def _plans(envelope, n: int):
     return out
 
 
-def _fly(name, plan, *, speedup=SPEEDUP, yaw_ff=False, hold=True, **sim_kw) -> dict:
+def _fly(name, plan, *, speedup=SPEEDUP, yaw_ff=True, hold=True, **sim_kw) -> dict:
     from studykit.flight import compare, replay
     from studykit.flight.sim import SimProcess
 
@@ -211,7 +211,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks flight", description=__doc__)
     parser.add_argument("--quick", action="store_true", help="3 shots, no real-time run")
     parser.add_argument("--shots", type=int, default=None, help="benchmark shots to fly (default: all)")
-    parser.add_argument("--feedforward-shots", type=int, default=3, help="shots also flown with yaw-rate feed-forward")
+    parser.add_argument("--feedforward-shots", type=int, default=3, help="shots also flown without yaw-rate feed-forward")
     args, _ = parser.parse_known_args(argv)
     n = args.shots if args.shots is not None else (3 if args.quick else 1000)
     envelope = _vehicle_envelope()
@@ -228,7 +228,7 @@ def main(argv=None) -> int:
         row.update(plan_cpu_s=round(plan_cpu, 2), retimed=retimed)
         rows.append(row)
         if k < args.feedforward_shots:
-            row = _fly(f"{name} yaw-rate ff", plan, yaw_ff=True, hold=False)
+            row = _fly(f"{name} no yaw-rate ff", plan, yaw_ff=False, hold=False)
             rows.append(row)
     if plans:
         print(f"abort paths on {plans[0][0]}", flush=True)
@@ -238,7 +238,8 @@ def main(argv=None) -> int:
     with pd.option_context("display.width", 250, "display.max_columns", 40, "display.max_colwidth", 40,
                            "display.float_format", "{:.3f}".format):  # fmt: skip
         print(df.drop(columns=["reason"]).to_string(index=False))
-    shots = df[~df["case"].str.startswith("abort") & ~df["case"].str.contains("ff|orbit")]
+    shots = df[~df["case"].str.startswith("abort") & ~df["case"].str.contains("yaw-rate ff")
+               & (df["case"] != "orbit real time")]
     for _, r in df[df["status"] != "completed"].iterrows():
         print(f"  {r['case']}: {r['status']} - {r['reason']}")
     if len(shots) and "position_rms_m" in shots:

@@ -55,8 +55,8 @@ def _add_replay_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fence-radius", type=float, default=None, help="geofence radius about home, m (default 150)")
     p.add_argument("--min-altitude", type=float, default=1.0, help="geofence floor above home, m")
     p.add_argument("--max-altitude", type=float, default=None, help="geofence ceiling above home, m (default 120)")
-    p.add_argument("--yaw-rate-feedforward", action="store_true",
-                   help="also send the yaw rate (type_mask 0 instead of 2048)")
+    p.add_argument("--no-yaw-rate-feedforward", action="store_true",
+                   help="do not send the yaw rate (type_mask 2048 instead of 0)")
     p.add_argument("--no-gimbal", action="store_true", help="do not point the gimbal")
     p.add_argument("--max-tracking-error", type=float, default=3.0, help="abort above this position error, m")
     p.add_argument("--retime", action="store_true",
@@ -94,7 +94,7 @@ def _options(args, plan=None):
         rate_hz=args.rate,
         home=args.home,
         fence=_fence(args, plan, None if args.home is None else np.asarray(args.home, float)),
-        yaw_rate_feedforward=args.yaw_rate_feedforward,
+        yaw_rate_feedforward=not args.no_yaw_rate_feedforward,
         gimbal=not args.no_gimbal,
         gimbal_yaw_frame=args.gimbal_yaw_frame,
         max_tracking_error_m=args.max_tracking_error,

@@ -30,7 +30,9 @@ class ReplayOptions:
     home: Any = None  # world position (3,) of the vehicle's local NED origin; default under the start
     fence: Geofence = dataclasses.field(default_factory=Geofence)
     limits: VehicleLimits | None = None  # default: the plan's shot's limits
-    yaw_rate_feedforward: bool = False  # also send the yaw rate (type_mask 0 instead of 2048)
+    # Send the yaw rate too (type_mask 0; False: 2048, yaw rate ignored). Measured on the simulated
+    # vehicle (reports/bench/flight.csv): vehicle yaw RMS 6-18x lower, camera angle RMS ~25 % lower.
+    yaw_rate_feedforward: bool = True
     gimbal: bool = True  # point the gimbal
     gimbal_yaw_frame: str = "earth"  # "earth": yaw-locked to north (v2); "vehicle": relative to the heading
     gimbal_tolerance_rad: float = math.radians(3.0)  # the gimbal must point this close before the plan

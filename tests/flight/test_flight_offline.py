@@ -49,7 +49,8 @@ def test_dry_run_writes_every_message(short_plan, tmp_path):
     takeoff = next(m for m in msgs if m.get("command") == mavlink.MAV_CMD_NAV_TAKEOFF)
     assert takeoff["param7"] == pytest.approx(5.0)  # the plan's first altitude
     setpoints = [m for m in msgs if m["mavpackettype"] == "SET_POSITION_TARGET_LOCAL_NED"]
-    assert {m["type_mask"] for m in setpoints} == {2048, TYPE_MASK_POSITION_YAW}
+    # Position, velocity, acceleration, yaw and yaw rate (type_mask 0), then the position-only hold.
+    assert {m["type_mask"] for m in setpoints} == {0, TYPE_MASK_POSITION_YAW}
     assert {m["coordinate_frame"] for m in setpoints} == {1}
     assert names.index("SET_POSITION_TARGET_LOCAL_NED") > names.index("COMMAND_LONG") + 3  # after take-off
     # The end: position-only targets at the plan's final position, which GUIDED holds indefinitely.
