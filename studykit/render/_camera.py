@@ -187,7 +187,8 @@ def render_camera(
         ty = math.tan(camera.fov_y / 2.0)
         _kernels.subsample_rays(pixels, w, h, ADAPTIVE_OFFSETS, camera.position, f, up, right, camera.aspect * ty,
                                 ty, sub)
-        extra = trace(scene, sub, look, shadows, pixel_angle, haze, linear=True, scratch="_aa")
+        extra = trace(scene, sub, look, shadows, pixel_angle, haze, linear=True, scratch="_aa",
+                      centres=(tr, pixels, len(ADAPTIVE_OFFSETS), w))
         _kernels.resolve_samples(tr.linear, pixels, extra.linear)
     out = np.empty((h * w, 3), np.uint8)
     _kernels.encode(tr.linear, out)

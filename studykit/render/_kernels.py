@@ -43,6 +43,7 @@ __all__ = [
     "shadow_rays",
     "shadow_rays_between",
     "finish_visibility",
+    "subsample_shadow_rays",
     "apply_occlusion",
     "shade",
     "encode",
@@ -138,6 +139,16 @@ try:
             g += k * p[P.SUN_RAW + 1]
             b += k * p[P.SUN_RAW + 2]
         return r, g, b
+
+    @_ijit
+    def _wave(x):
+        """sin(x) to within 0.001 (a parabola refined once; the ground's variation pattern
+        does not need libm's accuracy, and four sines per grass pixel cost more than the rest
+        of its shading)."""
+        tau = np.float32(6.2831855)
+        x = x - tau * math.floor(x * np.float32(0.15915494) + np.float32(0.5))  # to [-pi, pi)
+        y = np.float32(1.2732395) * x - np.float32(0.40528473) * x * abs(x)
+        return np.float32(0.225) * (y * abs(y) - y) + y
 
     @_jit
     def _texel(texels, off, w, h, s, t):
@@ -260,8 +271,8 @@ try:
                 b = (b + cov * (gb - b) * fade) * shop
         elif tex < 0 and (mat == _GRASS or mat == _FOLIAGE):
             # periods of 100 m and more only: finer patterns alias at aerial distances
-            f = np.float32(1.0) + np.float32(0.16) * math.sin(px * np.float32(0.045) + math.sin(pz * np.float32(0.031))) \
-                * math.sin(pz * np.float32(0.052) + np.float32(0.7) * math.sin(px * np.float32(0.027)))
+            f = np.float32(1.0) + np.float32(0.16) * _wave(px * np.float32(0.045) + _wave(pz * np.float32(0.031))) \
+                * _wave(pz * np.float32(0.052) + np.float32(0.7) * _wave(px * np.float32(0.027)))
             r *= f
             g *= f
             b *= f
@@ -428,6 +439,51 @@ try:
                 continue
             _put_ray(k, i, rays, t_hit, sun, out_rays, out_index)
             vis[i] = 1
+            k += 1
+        return k
+
+    @_jit
+    def subsample_shadow_rays(rays, t_hit, prim, obj, normals, sun, pixels, n_s, c_t, c_prim, c_normals, c_lit, width,
+                              out_rays, out_index, vis):
+        """Shadow rays of the sub-samples of edge pixels (sample ``j`` belongs to pixel
+        ``pixels[j // n_s]``; ``c_*`` are the centre samples' buffers, ``c_lit`` 0/1).
+
+        A sample that lands on its pixel centre's object, orientation (11°) and depth (5 %),
+        where the centre's sun visibility agrees with its four neighbours on that object,
+        takes the centre's answer; every other sun-facing sample gets a ray. Returns how
+        many rays; ``vis`` gets 1 for rays and settled-lit samples, 0 otherwise."""
+        n = len(t_hit)
+        height = len(c_t) // width
+        k = 0
+        for j in range(n):
+            vis[j] = 0
+            if not _faces_sun(j, rays, prim, normals, sun):
+                continue
+            i = pixels[j // n_s]
+            settled = False
+            if c_prim[i] >= 0 and obj[c_prim[i]] == obj[prim[j]]:
+                dot = normals[j, 0] * c_normals[i, 0] + normals[j, 1] * c_normals[i, 1] + normals[j, 2] * c_normals[i, 2]
+                if abs(dot) >= 0.98 and abs(t_hit[j] - c_t[i]) <= np.float32(0.05) * c_t[i]:
+                    row = i // width
+                    col = i - row * width
+                    settled = True
+                    for step in range(4):
+                        if step == 0:
+                            q = i - 1 if col > 0 else -1
+                        elif step == 1:
+                            q = i + 1 if col + 1 < width else -1
+                        elif step == 2:
+                            q = i - width if row > 0 else -1
+                        else:
+                            q = i + width if row + 1 < height else -1
+                        if q >= 0 and c_prim[q] >= 0 and obj[c_prim[q]] == obj[c_prim[i]] and c_lit[q] != c_lit[i]:
+                            settled = False
+                            break
+            if settled:
+                vis[j] = c_lit[i]
+                continue
+            _put_ray(k, j, rays, t_hit, sun, out_rays, out_index)
+            vis[j] = 1
             k += 1
         return k
 

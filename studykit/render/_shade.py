@@ -157,7 +157,8 @@ class Trace:
     """What one batch of N rays saw: ``rgb`` (N, 3) uint8 sRGB, or ``linear`` (N, 3)
     float32 linear light (one of them, the other empty); ``ids`` (N,) int32 object ids (-1
     sky); ``t`` (N,) float32 hit distances (inf on a miss); ``normals`` (N, 3) float32 as
-    open3d gives them; ``lit`` (N,) uint8, 1 where the sun reaches the hit point."""
+    open3d gives them; ``lit`` (N,) uint8, 1 where the sun reaches the hit point; ``prim``
+    (N,) int32 triangle indices (-1 on a miss)."""
 
     rgb: np.ndarray
     linear: np.ndarray
@@ -165,10 +166,11 @@ class Trace:
     t: np.ndarray
     normals: np.ndarray
     lit: np.ndarray
+    prim: np.ndarray
 
 
 def trace(scene: Scene, rays: np.ndarray, look: Look, shadows: bool = True, pixel_angle: float = 0.0,
-          haze: bool = True, linear: bool = False, scratch: str = "", width: int = 0) -> Trace:
+          haze: bool = True, linear: bool = False, scratch: str = "", width: int = 0, centres=None) -> Trace:
     """Cast and shade a ready (N, 6) float32 ray buffer ``[origin, unit direction]``.
 
     ``pixel_angle`` rad is the angle one pixel subtends (to fade patterns finer than a pixel
@@ -178,6 +180,9 @@ def trace(scene: Scene, rays: np.ndarray, look: Look, shadows: bool = True, pixe
     the rays are an image of that width: shadow rays are then cast on a checkerboard and
     the pixels between take their neighbours' answer inside uniformly lit or shadowed
     surfaces (:func:`_kernels.shadow_rays_between`), about 40 % fewer shadow rays.
+    ``centres`` = ``(trace of the image, edge pixels (M,), samples per pixel, image width)``
+    says the rays are sub-samples of those pixels: samples that land on their centre's
+    surface away from a shadow edge take its answer (:func:`_kernels.subsample_shadow_rays`).
     """
     tab = _tables(scene)
     ans = scene.cast_raw(rays)
@@ -189,7 +194,9 @@ def trace(scene: Scene, rays: np.ndarray, look: Look, shadows: bool = True, pixe
     n = len(t)
     sun = look.sun_direction.astype(np.float32)
     lit = np.empty(n, np.uint8)
-    if shadows:
+    if shadows and centres is not None:
+        _subsample_shadows(scene, tab, rays, t, prim, normals, sun, look.shadow_bias_m, lit, scratch, centres)
+    elif shadows:
         _shadows(scene, tab, rays, t, prim, normals, sun, look.shadow_bias_m, width, lit, scratch)
     else:
         lit.fill(1)
@@ -202,7 +209,7 @@ def trace(scene: Scene, rays: np.ndarray, look: Look, shadows: bool = True, pixe
     K.shade(rays, t, prim, normals, uvs, lit, p, tab.color, tab.material, a.triangle_texture, a.triangle_uv,
             a.density, a.factors, a.texels, a.levels, a.n_levels, out_u8, out_lin)
     ids = np.take(tab.object, prim)
-    return Trace(out_u8, out_lin, ids, t, normals, lit)
+    return Trace(out_u8, out_lin, ids, t, normals, lit, prim)
 
 
 def _shadows(scene: Scene, tab: _Tables, rays, t, prim, normals, sun, bias_m: float, width: int, lit,
@@ -222,6 +229,19 @@ def _shadows(scene: Scene, tab: _Tables, rays, t, prim, normals, sun, bias_m: fl
         if k:
             K.apply_occlusion(lit, index[:k], scene.occluded_raw(buf[:k], tnear=bias_m, tfar=tfar), 3)
     K.finish_visibility(lit)
+
+
+def _subsample_shadows(scene: Scene, tab: _Tables, rays, t, prim, normals, sun, bias_m: float, lit, scratch: str,
+                       centres) -> None:
+    parent, pixels, n_s, width = centres
+    n = len(t)
+    buf, _ = _scratch("shadow_rays" + scratch, (n, 6))
+    index, _ = _scratch("shadow_index" + scratch, (n,), dtype=np.int32)
+    tfar = tab.height_m / float(sun[1]) + 1.0 if sun[1] > 1e-3 else math.inf
+    k = K.subsample_shadow_rays(rays, t, prim, tab.object, normals, sun, pixels, n_s, parent.t, parent.prim,
+                                parent.normals, parent.lit, width, buf, index, lit)
+    if k:
+        K.apply_occlusion(lit, index[:k], scene.occluded_raw(buf[:k], tnear=bias_m, tfar=tfar), 0)
 
 
 def shade_ray_buffer(

@@ -78,6 +78,27 @@ def test_adaptive_casts_far_fewer_rays_than_two_by_two(small_city):
     assert np.all(np.diff(pixels[:m]) > 0)
 
 
+def test_subsamples_inherit_shadows_only_where_a_ray_would_agree(small_city):
+    from studykit.render import ADAPTIVE_OFFSETS
+
+    look = Look(sun_heading_deg=150.0, sun_elevation_deg=30.0)
+    cam = Camera([-250.0, 90.0, -250.0], math.radians(45), math.radians(-25), FOV, (320, 180))
+    tr = trace(small_city, cam.ray_buffer(1), look, True, FOV / 180, True, linear=True, width=320)
+    pixels = np.empty(320 * 180, np.int64)
+    m = K.find_edges(180, 320, tr.ids, tr.t, tr.normals, tr.lit, pixels)
+    pixels = pixels[:m]
+    sub = np.empty((m * 4, 6), np.float32)
+    f, up, right = cam.axes()
+    ty = math.tan(FOV / 2)
+    K.subsample_rays(pixels, 320, 180, ADAPTIVE_OFFSETS, cam.position, f, up, right, cam.aspect * ty, ty, sub)
+    every = trace(small_city, sub, look, True, FOV / 180, True, linear=True, scratch="_every")
+    inherit = trace(small_city, sub, look, True, FOV / 180, True, linear=True, scratch="_inh",
+                    centres=(tr, pixels, 4, 320))
+    assert 0.05 < 1 - every.lit[every.ids >= 0].mean() < 0.95
+    # 0.2 % of the edge sub-samples measured here; each is one of 5 samples of its pixel
+    assert (every.lit != inherit.lit).mean() < 5e-3
+
+
 def test_antialias_argument_is_checked(cube_scene):
     cam = Camera([0.0, 15.0, 0.0], 0.0, 0.0, FOV, (W, H))
     for bad in (0, 5, 1.5, "smooth", None):
