@@ -20,6 +20,7 @@ import atexit
 import collections
 import concurrent.futures as cf
 import multiprocessing
+import multiprocessing.connection
 import os
 import pickle
 import threading
@@ -64,9 +65,24 @@ def _render_one(scene: Scene, pose, options: dict[str, Any]) -> np.ndarray:
 _WORKER_SCENE: list[Scene] = []
 
 
+def _exit_with_parent() -> None:
+    """Exit when the parent process dies (a killed parent would otherwise leave its workers
+    waiting on their task queue for ever)."""
+    parent = multiprocessing.parent_process()
+    if parent is None:
+        return
+
+    def watch() -> None:
+        multiprocessing.connection.wait([parent.sentinel])
+        os._exit(1)
+
+    threading.Thread(target=watch, name="studykit-render-parent-watch", daemon=True).start()
+
+
 def _init_worker(scene_bytes: bytes) -> None:
     import numba
 
+    _exit_with_parent()
     numba.set_num_threads(1)
     _WORKER_SCENE[:] = [pickle.loads(scene_bytes)]
 
