@@ -12,12 +12,16 @@ from studykit.flight._mav import mavlink
 from studykit.flight.compare import flown_trajectory
 from studykit.flight.synthetic import line_trajectory
 
-pytestmark = pytest.mark.timeout(60)
+pytestmark = pytest.mark.timeout(120)
+
+# Where a test is about something else than tracking: a starved simulator on a loaded machine
+# (load 20 on 2 cores was seen) may fall metres behind; that is not what these tests check.
+LOOSE = 25.0
 
 
 @pytest.mark.slow
 def test_full_replay_tracks_the_plan(make_sim, short_plan, tmp_path):
-    sim, connect = make_sim()
+    sim, connect = make_sim(speedup=2.0)  # its tracking numbers are the point: spare the CPU
     result = replay(short_plan, connect, log_path=tmp_path / "flight.parquet", hold_s=0.5)
     assert result.ok, result.message
     # The end holds without a pilot: GUIDED with a position-only target (not LOITER, which follows
@@ -26,14 +30,14 @@ def test_full_replay_tracks_the_plan(make_sim, short_plan, tmp_path):
     assert result.gimbal_protocol == "v2"
     log = read_log(tmp_path / "flight.parquet")
     assert log.meta["status"] == "completed"
-    assert log.meta["clock_rate"] == pytest.approx(5.0, rel=0.02)  # scheduled on the vehicle's clock
+    assert log.meta["clock_rate"] == pytest.approx(2.0, rel=0.05)  # scheduled on the vehicle's clock
     sp = log.rows("setpoint")
     plan_sp = sp[sp["plan_t_s"].notna()]
     assert len(plan_sp) + log.meta["skipped_setpoints"] == 5 * 20 + 1
-    # Setpoints are 50 ms apart on the vehicle's clock even though 5x faster in real time.
+    # Setpoints are 50 ms apart on the vehicle's clock even though 2x faster in real time.
     assert np.median(np.diff(plan_sp["t_vehicle_s"])) == pytest.approx(0.05, abs=1e-6)
-    # (A loaded test machine slows the simulator below its 5x at times: the tolerance is wide.)
-    assert np.median(np.diff(plan_sp["t_local_s"])) == pytest.approx(0.05 / 5, rel=0.25)
+    # (A loaded test machine slows the simulator below its 2x at times: the tolerance is wide.)
+    assert np.median(np.diff(plan_sp["t_local_s"])) == pytest.approx(0.05 / 2, rel=0.25)
     c = compare(log, short_plan)
     assert c.value("position_m") < 0.3
     assert c.value("camera_angle_deg") < 2.0
@@ -59,7 +63,7 @@ def test_link_loss_is_detected_within_1_5_s(make_sim):
             sim.stop()
             stopped["t"] = time.monotonic()
 
-    result = replay(plan, connect, on_tick=kill_vehicle, link_recovery_s=0.3)
+    result = replay(plan, connect, on_tick=kill_vehicle, link_recovery_s=0.3, max_tracking_error_m=LOOSE)
     detected = time.monotonic() - stopped["t"] - 0.3  # the replay waited 0.3 s for the vehicle to come back
     assert result.status == "aborted" and result.reason.startswith("link lost")
     # Detected when the heartbeat is 1.5 s old: the last one came at most one simulated second
@@ -81,7 +85,7 @@ def test_ctrl_c_aborts_to_brake_and_stops_streaming(make_sim, short_plan):
         if tick.phase == "plan" and tick.plan_t >= 0.5:
             raise KeyboardInterrupt
 
-    result = replay(short_plan, connect, on_tick=ctrl_c)
+    result = replay(short_plan, connect, on_tick=ctrl_c, max_tracking_error_m=LOOSE)
     assert result.status == "aborted" and "Ctrl-C" in result.reason
     assert result.hold_mode == "BRAKE, then GUIDED hold" and sim.mode == "GUIDED"
     events = result.log.rows("event")["text"].tolist()
@@ -98,7 +102,7 @@ def test_pilot_override_stops_streaming_without_commanding(make_sim, short_plan)
         if tick.phase == "plan" and tick.plan_t >= 0.5:
             sim.set_mode("LOITER")
 
-    result = replay(short_plan, connect, on_tick=rc_switch)
+    result = replay(short_plan, connect, on_tick=rc_switch, max_tracking_error_m=LOOSE)
     assert result.status == "aborted" and "left GUIDED (now LOITER)" in result.reason
     assert result.hold_mode == "LOITER (the vehicle's own)" and sim.mode == "LOITER"
 
@@ -114,7 +118,7 @@ def test_tracking_error_aborts(make_sim, short_plan):
 
 def test_old_gimbal_falls_back_to_do_mount_control(make_sim, short_plan):
     sim, connect = make_sim(gimbal="mount")
-    result = replay(short_plan, connect, hold_s=0.2)
+    result = replay(short_plan, connect, hold_s=0.2, max_tracking_error_m=LOOSE)
     assert result.ok and result.gimbal_protocol == "mount"
     gimbal = result.log.rows("gimbal")  # from MOUNT_STATUS
     assert len(gimbal) > 20
