@@ -71,6 +71,13 @@ def measure_shot(args) -> list[dict]:
                        solve_time_s=traj.stats["solve_time_s"], solve_cpu_s=traj.stats["solve_cpu_s"],
                        build_time_s=traj.stats.get("build_time_s", 0.0), iterations=traj.stats.get("iterations"),
                        via_segments=len(traj.stats.get("scene_via_points") or {}), scene_remedy=traj.stats.get("scene_remedy"))
+            if os.environ.get("STUDYKIT_BENCH_TRAJ_DIR"):
+                import pickle
+
+                folder = os.path.join(os.environ["STUDYKIT_BENCH_TRAJ_DIR"], shot.shot_id)
+                os.makedirs(folder, exist_ok=True)
+                with open(os.path.join(folder, f"{method}-{mode}.pkl"), "wb") as fh:
+                    pickle.dump(traj, fh)
             fe = metrics.framing_error(traj, 30.0)
             vis = metrics.visibility(traj, 30.0)
             kf = _keyframe_framing(traj, fe)
@@ -83,13 +90,16 @@ def measure_shot(args) -> list[dict]:
 
 def summarise(detail: pd.DataFrame, clearance_m: float = 4.0) -> pd.DataFrame:
     """One row per method and mode (see the module docstring)."""
+    detail = detail.copy()
+    detail["set"] = np.where(detail["kind"] == "example-study", "example-study", "scene-shots")
+    both = detail.assign(set="all")
     out = []
-    for (method, mode), g in detail.groupby(["method", "mode"], sort=False):
+    for (shot_set, method, mode), g in pd.concat([both, detail]).groupby(["set", "method", "mode"], sort=False):
         ok = g[g["success"]]
         unocc = ok[ok["keyframes_unoccluded"]]
         kf_errors = ok["framing_kf_median_deg"].to_numpy() if len(ok) else np.array([np.nan])
         out.append({
-            "method": method, "mode": mode, "shots": len(g), "success_rate": float(g["success"].mean()),
+            "set": shot_set, "method": method, "mode": mode, "shots": len(g), "success_rate": float(g["success"].mean()),
             "shots_below_clearance": int((ok["min_clearance_m"] < clearance_m - 0.02).sum()) if len(ok) else 0,
             "min_clearance_m": float(ok["min_clearance_m"].min()) if len(ok) else np.nan,
             "occluded_pct_unoccluded_keyframes": 100 * float(unocc["occluded_share"].mean()) if len(unocc) else np.nan,
@@ -101,6 +111,7 @@ def summarise(detail: pd.DataFrame, clearance_m: float = 4.0) -> pd.DataFrame:
             "visible_unoccluded_pct": 100 * float(ok["visible_unoccluded_share"].mean()) if len(ok) else np.nan,
             "solve_median_s": float(ok["solve_time_s"].median()) if len(ok) else np.nan,
             "solve_cpu_median_s": float(ok["solve_cpu_s"].median()) if len(ok) else np.nan,
+            "build_median_s": float(ok["build_time_s"].median()) if len(ok) else np.nan,
             "plan_wall_median_s": float(ok["plan_wall_s"].median()) if len(ok) else np.nan,
             "iterations_median": float(ok["iterations"].median()) if len(ok) else np.nan,
         })
@@ -108,10 +119,16 @@ def summarise(detail: pd.DataFrame, clearance_m: float = 4.0) -> pd.DataFrame:
     # the scene-aware / scene-free solve-time ratio on the shots both planned, per method
     ratios = []
     for _, r in table.iterrows():
-        g = detail[(detail["method"] == r["method"]) & detail["success"]]
+        g = detail[(detail["method"] == r["method"]) & detail["success"] & ((detail["set"] == r["set"]) | (r["set"] == "all"))]
         both = g.pivot_table(index="shot_id", columns="mode", values="solve_time_s")
         ratios.append(float((both["scene"] / both["free"]).median()) if {"scene", "free"} <= set(both.columns) and len(both.dropna()) else np.nan)
     table["scene_free_solve_ratio_median"] = ratios
+    cpu = []
+    for _, r in table.iterrows():
+        g = detail[(detail["method"] == r["method"]) & detail["success"] & ((detail["set"] == r["set"]) | (r["set"] == "all"))]
+        both = g.pivot_table(index="shot_id", columns="mode", values="solve_cpu_s")
+        cpu.append(float((both["scene"] / both["free"]).median()) if {"scene", "free"} <= set(both.columns) and len(both.dropna()) else np.nan)
+    table["scene_free_cpu_ratio_median"] = cpu
     return table
 
 

@@ -3,8 +3,8 @@ the planner's distance grid):
 
 * :func:`clearance` — signed distance (m) from the camera to the nearest scene triangle per
   frame; the minimum, when and where, and which object;
-* :func:`occlusion` — per frame, the share of the target cylinder's surface samples hidden
-  behind *another* object: the ray from the camera to the sample first hits the scene before
+* :func:`occlusion` — per frame, the share of the target cylinder's surface samples (from
+  10 % of its height + 0.5 m above its foot up) hidden behind *another* object: the ray from the camera to the sample first hits the scene before
   the sample and outside the target's cylinder (grown by ``own_margin_m``, so that the
   target's own walls, roof and the ground at its foot never count as occluders); a frame is
   *occluded* when that share exceeds ``threshold``;
@@ -85,7 +85,10 @@ def hidden_fraction(scene, cameras, targets, n_around: int = 24, n_height: int =
     out = np.zeros(len(cams))
     for i in range(len(cams)):
         c, r, h = tg[i, 0:3], tg[i, 3], tg[i, 4]
-        pts = cylinder_surface_points(c, r, h, n_around=n_around, n_height=n_height, n_rings=2)
+        # the cylinder from a little above its foot: rays that graze the ground just in front
+        # of the foot are the terrain meeting the target, not something hiding it
+        lift = min(0.1 * h + 0.5, h / 2)
+        pts = cylinder_surface_points(c + [0.0, lift / 2, 0.0], r, h - lift, n_around=n_around, n_height=n_height, n_rings=2)
         ray = pts - cams[i]
         length = np.linalg.norm(ray, axis=1)
         hits = scene.cast(np.broadcast_to(cams[i], pts.shape), ray)

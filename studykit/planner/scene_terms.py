@@ -177,7 +177,8 @@ def _hidden_fraction(scene, cams: np.ndarray, tgt: np.ndarray) -> np.ndarray:
     out = np.zeros(len(cams))
     for i in range(len(cams)):
         c, rad, h = tgt[i, 0:3], tgt[i, 3], tgt[i, 4]
-        pts = cylinder_surface_points(c, rad, h, n_around=12, n_height=3, n_rings=1)
+        lift = min(0.1 * h + 0.5, h / 2)  # as the metric: not the foot, where the ground meets it
+        pts = cylinder_surface_points(c + [0.0, lift / 2, 0.0], rad, h - lift, n_around=12, n_height=3, n_rings=1)
         ray = pts - cams[i]
         length = np.linalg.norm(ray, axis=1)
         hits = scene.cast(np.broadcast_to(cams[i], pts.shape), ray)
