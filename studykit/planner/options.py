@@ -116,8 +116,8 @@ class PlannerOptions:
 
         if not isinstance(self.N, int) or isinstance(self.N, bool) or self.N < 5:
             fail("N", "an integer >= 5")
-        if self.rule not in composition.RULES:
-            fail("rule", f"one of {composition.RULES}")
+        if self.rule not in composition.rule_names():
+            fail("rule", f"one of {composition.rule_names()}")
         if self.solver not in SOLVERS:
             fail("solver", f"one of {SOLVERS}")
         if self.mu_strategy not in ("adaptive", "monotone"):

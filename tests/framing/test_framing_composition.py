@@ -69,3 +69,19 @@ def test_bad_rule_and_bad_points():
         desired_screen([0, 0, 0])
     with pytest.raises(ShotError, match="behind the camera"):
         composition.desired_direction(np.array([-1.0, 0.0, 0.0]), "thirds", FOV, ASPECT)
+
+
+def test_a_new_rule_is_one_registration():
+    """A rule registered from outside works in desired_screen and the planner's options; the
+    registry names it in errors."""
+    from studykit.planner import PlannerOptions
+
+    rule = composition.register_rule(composition.PointRule("test-diagonal", [[-0.5, 0.5], [0.5, -0.5]]))
+    try:
+        assert np.allclose(composition.desired_screen(np.array([0.4, -0.1]), "test-diagonal"), [0.5, -0.5])
+        assert PlannerOptions(rule="test-diagonal").rule == "test-diagonal"
+        assert "test-diagonal" in composition.rule_names()
+    finally:
+        composition._RULES.pop(rule.name)
+    with pytest.raises(Exception, match="test-diagonal|one of"):
+        composition.get_rule("test-diagonal")
