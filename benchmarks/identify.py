@@ -27,9 +27,11 @@ bounding cylinder (``Scene.bounding_cylinder``), 0 when the keyframe got no targ
 *correct* = IoU ≥ 0.5 (the assignment found the landmark and its extent). Targets (issue 14):
 visible boxes ≥ 95 % correct with ids, ≥ 90 % without, median IoU ≥ 0.8.
 
-``python -m benchmarks identify [--shots N] [--seeds ...]`` prints the summary and writes
-``reports/bench/identify.csv`` (summary, with wall/CPU time and load) and
-``identify_keyframes.csv`` (per keyframe).
+``python -m benchmarks identify [--shots N] [--seeds ...] [--tag T]`` prints the summary and
+writes ``reports/bench/identify<T>.csv`` (summary, with wall/CPU time and load) and
+``identify<T>_keyframes.csv`` (per keyframe). The seeds 100–103 were also used to develop the
+completion without ids; ``--seeds 200 201 202 203 --tag _seeds200`` and ``300…303 --tag
+_seeds300`` are the held-out checks.
 """
 
 from __future__ import annotations
@@ -306,6 +308,7 @@ def main(argv=None) -> int:
     parser.add_argument("--width", type=int, default=320, help="keyframe image width px (height = 9/16)")
     parser.add_argument("--boxes", nargs="+", default=["visible"], choices=BOX_METHODS, help="box sets (default visible)")
     parser.add_argument("--extents", nargs="+", default=list(EXTENTS), help=f"cylinder extents (default {list(EXTENTS)})")
+    parser.add_argument("--tag", default="", help="suffix of the CSV names (identify<tag>.csv), e.g. for other seeds")
     args = parser.parse_args(argv)
     import pandas as pd
 
@@ -322,8 +325,9 @@ def main(argv=None) -> int:
         sel = details[(details.boxes == "visible") & (details.rule == "box") & (details.extent == details.extent.iloc[-1])]
         print(sel.groupby(["scene", "landmark"]).agg(n=("correct", "size"), correct=("correct", "mean"),
                                                      median_iou=("iou", "median")).to_string(float_format=lambda x: f"{x:.3f}"))
-    write_csv(summary, "identify")
-    write_csv(details, "identify_keyframes")
+    summary.insert(0, "city_seeds", " ".join(str(x) for x in args.seeds))
+    write_csv(summary, f"identify{args.tag}")
+    write_csv(details, f"identify{args.tag}_keyframes")
     return 0
 
 

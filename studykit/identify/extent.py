@@ -11,8 +11,9 @@ half its radius, off-centre by half a side (IoU < 0.5). Two ways to the whole ob
   cluster from more sides. Parallel rays from ``n_azimuth`` directions at each of the
   ``elevations`` and from straight above are cast at a sphere around the cluster (1.5 × its
   radius, at least 1.2 × its horizontal extent: the back of a face seen head-on); the new hits are kept where every keyframe assigned to the target
-  sees them inside its box (widened by ``box_margin`` of its size each side, so a box drawn
-  10 % too tight still holds the object's far side), in front of it and not more than
+  sees them inside its box (widened by ``box_margin`` = 15 % of its size each side: a box
+  drawn 10 % too tight still holds the object, whose far side projects inside its near
+  side's outline), in front of it and not more than
   ``depth_factor`` × the box's width behind the cluster's front — the union of views bounded
   by the intersection of the users' frusta. The seed cluster is cut the same way (DBSCAN
   joins a tree to the hill behind it). Ground hits (normal within 15° of
@@ -21,9 +22,10 @@ half its radius, off-centre by half a side (IoU < 0.5). Two ways to the whole ob
   seed points: the faces the keyframes did not see join the faces they did where the
   surfaces touch, and a neighbour across a street does not. Then the bottom is extended to
   the ground found below the footprint (rays cast down around it) when the gap is less than
-  the cylinder's height: objects stand on the ground, and hits rarely reach their foot
-  (occluded by what stands in front, or a tree's trunk apart from its crown); a larger gap is
-  taken as real (something on a roof, a deck over a valley).
+  ``ground_gap`` = 1.5 × the cylinder's height: objects stand on the ground, and hits rarely
+  reach their foot (occluded by what stands in front, or a tree's trunk apart from its crown
+  and as long as it); a larger gap is taken as real (something on a roof, a deck over a
+  valley).
 - ``extent="auto"`` (default of :func:`~studykit.identify.identify`): ``object`` for a
   cluster with an object id on a scene with ``object_vertices``, otherwise ``views``.
 """
@@ -135,11 +137,12 @@ def complete_cylinder(
     method: str = "appendix-f",
     n_azimuth: int = 8,
     elevations: Sequence[float] = (math.radians(15.0), math.radians(45.0)),
-    box_margin: float = 0.25,
+    box_margin: float = 0.15,
     depth_factor: float = 1.5,
     seed_share: float = 0.1,
     max_rays: int = 60000,
     to_ground: bool = True,
+    ground_gap: float = 1.5,
     name: str | None = None,
 ) -> tuple[Target, np.ndarray]:
     """The cylinder of the object a cluster ``seed_points`` (n, 3) lies on, completed from
@@ -206,7 +209,7 @@ def complete_cylinder(
     if to_ground:
         ground = _ground_below(scene, target, spacing)
         bottom, top = float(target.bottom[1]), float(target.top[1])
-        if ground is not None and 0.0 < bottom - ground < top - bottom:
+        if ground is not None and 0.0 < bottom - ground < ground_gap * (top - bottom):
             height = top - ground
             centre_t = np.array([target.center[0], ground + height / 2.0, target.center[2]])
             target = Target(center=centre_t, radius=target.radius, height=height, name=name)
