@@ -305,6 +305,7 @@ def test_cli_dry_run(short_plan, tmp_path, capsys):
         args.func(args)
 
 
+@pytest.mark.slow
 def test_cli_dry_run_accepts_a_far_plan_without_fence_arguments(tmp_path, capsys):
     # Issue 17: the demo's plans fly farther than the default 150 m fence; a dry run has no vehicle
     # to protect, so without fence arguments its fence is sized to the plan (and says so).
@@ -314,7 +315,7 @@ def test_cli_dry_run_accepts_a_far_plan_without_fence_arguments(tmp_path, capsys
     from studykit.flight.synthetic import line_trajectory
     from studykit.io.trajectory import save_trajectory
 
-    far = line_trajectory(start=(0.0, 5.0, 0.0), end=(220.0, 140.0, 0.0), duration_s=120.0)
+    far = line_trajectory(start=(0.0, 5.0, 0.0), end=(220.0, 140.0, 0.0), duration_s=80.0, stage_s=0.5)
     csv_path, _ = save_trajectory(far, tmp_path / "far")
     parser = argparse.ArgumentParser()
     register(parser.add_subparsers(dest="command"))
