@@ -1,10 +1,8 @@
 """Dry run, log files, comparison, checks, mission items, clock: no vehicle needed."""
 
-import json
 import math
 import socket
 import threading
-import time
 
 import numpy as np
 import pandas as pd
