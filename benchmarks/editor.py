@@ -169,11 +169,13 @@ def open_editor_notebook(page, lab: LabServer, timeout_s: float = 600.0):
     try:
         page.goto(lab.notebook_url())
         page.wait_for_selector(".jp-NotebookPanel .jp-Cell", timeout=60_000)
-        page.wait_for_function(
-            "() => { const w = window.jupyterapp && window.jupyterapp.shell.currentWidget;"
-            " const k = w && w.sessionContext && w.sessionContext.session && w.sessionContext.session.kernel;"
-            " return k && k.status === 'idle'; }", timeout=300_000)
-        page.evaluate("() => window.jupyterapp.commands.execute('notebook:run-all-cells')")
+        page.wait_for_function("() => { const w = window.jupyterapp && window.jupyterapp.shell.currentWidget;"
+                               " return w && w.sessionContext && w.context; }", timeout=120_000)
+        # run every cell once the notebook and its kernel session are ready (cells queue while
+        # the kernel starts)
+        page.evaluate("async () => { const w = window.jupyterapp.shell.currentWidget;"
+                      " await w.context.ready; await w.sessionContext.ready;"
+                      " await window.jupyterapp.commands.execute('notebook:run-all-cells'); }")
         page.wait_for_selector("text=designed-litchi.csv", timeout=timeout_s * 1000)
         editor = page.locator(".sk-editor").first
         editor.scroll_into_view_if_needed()
@@ -291,8 +293,9 @@ def _browser_drags(drags: int, out_dir: Path) -> dict:
     import tempfile
 
     with tempfile.TemporaryDirectory(prefix="studykit-editor-bench-") as tmp, \
+            tempfile.TemporaryDirectory(prefix="studykit-editor-chromium-") as profile, \
             LabServer(Path(tmp), {"OUT_DIR": str(Path(tmp) / "study-output")}) as lab, sync_playwright() as pw:
-        ctx = launch_chromium(pw, Path(tmp) / "chromium-profile")
+        ctx = launch_chromium(pw, Path(profile))
         page = ctx.new_page()
         editor = open_editor_notebook(page, lab)
         load = [_load()]

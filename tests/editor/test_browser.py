@@ -6,6 +6,7 @@ reloads into the shot the editor shows."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 from pathlib import Path
@@ -14,6 +15,8 @@ import numpy as np
 import pytest
 
 from studykit.io.session import SESSION_TOLERANCE
+from studykit.render import projected_target_box
+from studykit.shot import Target
 
 from benchmarks.editor import CHROMIUM, LabServer, drag_keyframe, launch_chromium, open_editor_notebook, wait_replanned
 
@@ -86,6 +89,37 @@ def test_drag_in_jupyterlab_replans_updates_the_preview_and_saves(lab, tmp_path)
         nudged = wait_replanned(page, editor, version)
         k2 = json.loads(nudged["keyframes"])
         assert k2[1][0] == pytest.approx(k1[1][0] + 1.0) and k2[1][1] == pytest.approx(k1[1][1])
+
+        # a box drawn on keyframe 1's preview runs target identification for keyframe 1
+        page.wait_for_function("(el) => el.dataset.previewVersion === el.dataset.stateVersion"
+                               " && el.dataset.previewKeyframe === '1'", arg=editor.element_handle())
+        kf = json.loads(nudged["shot"])[1]
+        t = kf["target"]
+        target = Target(center=[t["north"], t["up"], t["east"]], radius=t["radius"], height=t["height"])
+        u0, v0, u1, v1 = projected_target_box(target, [kf["north"], kf["up"], kf["east"]], math.radians(kf["yaw_deg"]),
+                                              math.radians(kf["pitch_deg"]), math.radians(50.0), 16 / 9)
+        ov = editor.locator(".sk-preview-overlay").bounding_box()
+        px = lambda u: ov["x"] + (u + 1) / 2 * ov["width"]  # noqa: E731
+        py = lambda v: ov["y"] + (1 - v) / 2 * ov["height"]  # noqa: E731
+        version = int(nudged["stateVersion"])
+        page.mouse.move(px(u0) - 2, py(v1) - 2)
+        page.mouse.down()
+        page.mouse.move(px(u1) + 2, py(v0) + 2, steps=6)
+        page.mouse.up()
+        page.wait_for_function("(el) => (el.dataset.status || '').startsWith('keyframe 1: target')",
+                               arg=editor.element_handle(), timeout=120_000)
+        boxed = wait_replanned(page, editor, version)
+        assert json.loads(boxed["shot"])[1]["box"] is not None
+
+        # scrub the plan: the preview shows the planned camera; add a keyframe there
+        editor.locator(".sk-scrub").evaluate(
+            "(e) => { e.value = Number(e.max) * 0.6; e.dispatchEvent(new Event('input', {bubbles: true})); }")
+        page.wait_for_function("(el) => el.dataset.previewKeyframe === ''"
+                               " && el.querySelector('.sk-preview-label').textContent.includes('at t =')",
+                               arg=editor.element_handle())
+        editor.locator("button[data-act='add_from_preview']").click()
+        added = wait_replanned(page, editor, int(boxed["stateVersion"]))
+        assert len(json.loads(added["keyframes"])) == 4
 
         # save through the widget; the file loads back into the shot the editor shows
         target = tmp_path / "from-browser.session.json"
