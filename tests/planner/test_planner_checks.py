@@ -65,6 +65,7 @@ def test_fit_scale_of_a_level_camera_matches_the_analytic_touch_point():
     assert checks.back_off_distance([0.0, 20.0, 0.0], [need + 1, 20.0, 0.0, r, h], FOV, ASPECT, m, PITCH_RANGE) == 0.0
 
 
+@pytest.mark.slow  # 25 examples of a pitch search against dense sampling: several seconds
 @settings(max_examples=25, deadline=None)
 @given(
     st.floats(-math.pi, math.pi), st.floats(-0.8, 0.2), st.floats(8.0, 150.0),
@@ -125,6 +126,7 @@ def test_tower_shot_flies_without_waiting_and_within_the_limits(tower_plan, towe
         assert np.linalg.norm(traj.position[i] - tower_shot.keyframes[k].position) < 5.0
 
 
+@pytest.mark.slow  # two plans of the tower shot, one of them the slow literal stage sum
 def test_paper_stage_sum_shows_the_degeneracy_the_default_removes(tower_shot, options):
     # Eq. 12 literally (running costs summed per stage) with the impossible visibility kept:
     # waiting at the first keyframe is (nearly) free, so the optimiser parks there and
@@ -208,6 +210,7 @@ def _random_shot(draw_values):
     return Shot(keyframes=tuple(kfs), shot_id="random")
 
 
+@pytest.mark.slow  # four random shots planned with OURS
 @settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(
     st.tuples(
