@@ -185,8 +185,9 @@ class _Replay:
             # process's own (0.6 s of setpoints, 1 s of heartbeats), so that a simulator running
             # faster than real time does not fail safe on our scheduling jitter.
             rate = max(link.clock.rate, 1.0)
-            self.guard = configure_guard(link, max(opts.guard_timeout_s, 0.6 * rate),
-                                         max(opts.gcs_failsafe_timeout_s, 1.0 * rate))  # fmt: skip
+            tenths = lambda s: math.ceil(s * 10.0 - 1e-9) / 10.0  # noqa: E731  (parameters to 0.1 s)
+            self.guard = configure_guard(link, tenths(max(opts.guard_timeout_s, 0.6 * rate)),
+                                         tenths(max(opts.gcs_failsafe_timeout_s, 1.0 * rate)))  # fmt: skip
             self.report.guard = self.guard
             self.event("guard: " + "; ".join(self.guard.lines()))
         first = self.stream.row(0)
