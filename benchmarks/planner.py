@@ -15,6 +15,12 @@ solve of the same moved shot, to ``reports/bench/planner_study.csv``. Both table
 process CPU time of the run and the load average, because the machine is shared.
 
     python -m benchmarks planner [--n-shots K] [--study-shots K] [--N 100] [--solver ipopt|fatrop]
+
+On a shared machine the study can run in parts, in parallel, then be summarised::
+
+    python -m benchmarks planner --study-first 0 --study-shots 30 &
+    python -m benchmarks planner --study-first 30 --study-shots 30 &
+    python -m benchmarks planner --study-parts 0 30
 """
 
 from __future__ import annotations
@@ -125,12 +131,14 @@ def run(n_shots: int | None = None, N: int = 100, solver: str = "ipopt", ours_in
     return per_shot, _summarise(per_shot, pd.DataFrame(replans), order)
 
 
-def _study_shots(n_shots: int | None):
-    """``[(shot with true targets, scene)]`` of the example study, by shot id."""
+def _study_shots(n_shots: int | None, first: int = 0):
+    """``[(shot with true targets, scene)]`` of the example study, by shot id (``n_shots``
+    from the ``first``)."""
     from studykit.datasets.example_study import with_true_targets
     from studykit.pipeline import workflow
 
-    table = workflow.load_study(_repository() / "data" / "example-study", max_shots=n_shots)
+    table = workflow.load_study(_repository() / "data" / "example-study")
+    table = table.iloc[first : None if n_shots is None else first + n_shots]
     scenes = workflow.load_scenes(sorted(set(table["scene"])))
     return [(with_true_targets(row["shot"], scenes[row["scene"]]), scenes[row["scene"]]) for _, row in table.iterrows()]
 
@@ -141,7 +149,7 @@ def _repository():
     return Path(__file__).resolve().parents[1]
 
 
-def run_study(n_shots: int | None = None, N: int = 100, solver: str = "ipopt", seed: int = 7):
+def run_study(n_shots: int | None = None, N: int = 100, solver: str = "ipopt", seed: int = 7, first: int = 0):
     """Every method on the example study's shots, and a warm re-plan of OURS after moving one
     keyframe 2 m against a cold solve of the moved shot; returns (per-plan rows, re-plan rows,
     summary) as pandas DataFrames."""
@@ -153,9 +161,9 @@ def run_study(n_shots: int | None = None, N: int = 100, solver: str = "ipopt", s
     from studykit.errors import StudykitWarning
     from studykit.planner import PlannerOptions, methods, plan
 
-    pairs = _study_shots(n_shots)
+    pairs = _study_shots(n_shots, first)
     options = PlannerOptions(N=N, solver=solver)
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng([seed, first])
     rows, replans = [], []
     order = ["ang"] + [m for m in methods() if m != "ang"]
     progress = tqdm(total=len(pairs) * (len(order) + 2), desc="planner study bench", leave=False)
@@ -317,11 +325,13 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks planner", description=__doc__)
     parser.add_argument("--n-shots", type=int, default=None, help="only the first K benchmark shots (0: skip them)")
     parser.add_argument("--study-shots", type=int, default=60, help="example-study shots (default all 60; 0: skip)")
+    parser.add_argument("--study-first", type=int, default=None, help="run only --study-shots shots from this one (a part)")
+    parser.add_argument("--study-parts", nargs="+", default=None, help="summarise the parts with these --study-first values")
     parser.add_argument("--N", type=int, default=100, help="horizon (default 100)")
     parser.add_argument("--solver", default="ipopt", choices=["ipopt", "fatrop"])
     parser.add_argument("--ours-init", default="guess", choices=["guess", "ang"])
     args, _ = parser.parse_known_args(argv)
-    if args.n_shots != 0:
+    if args.n_shots != 0 and args.study_first is None and args.study_parts is None:
         _benchmark_set(args, write_csv)
     if args.study_shots:
         _study(args, write_csv)
@@ -348,9 +358,31 @@ def _benchmark_set(args, write_csv) -> None:
 
 
 def _study(args, write_csv) -> None:
+    import pandas as pd
+
+    from . import reports_dir
+
     start, cpu_start = time.perf_counter(), time.process_time()
-    per_plan, replans, study = run_study(args.study_shots, args.N, args.solver)
-    study = _machine_columns(study, cpu_start)
+    if args.study_parts:  # summarise the parts written by --study-first runs
+        per_plan = pd.concat([pd.read_csv(reports_dir() / f"planner_study_plans_{p}.csv") for p in args.study_parts])
+        replans = pd.concat([pd.read_csv(reports_dir() / f"planner_study_replans_{p}.csv") for p in args.study_parts])
+        order = ["ang"] + [m for m in per_plan["method"].unique() if m != "ang"]
+        study = _summarise_study(per_plan, replans, order)
+        cpu = sum(float(pd.read_csv(reports_dir() / f"planner_study_{p}.csv")["run_cpu_s"].iloc[0]) for p in args.study_parts)
+        study = _machine_columns(study, cpu_start)
+        study["run_cpu_s"] = cpu
+    elif args.study_first is not None:  # one part of the study, for parallel runs
+        per_plan, replans, study = run_study(args.study_shots, args.N, args.solver, first=args.study_first)
+        study = _machine_columns(study, cpu_start)
+        tag = f"{args.study_first}"
+        write_csv(per_plan, f"planner_study_plans_{tag}")
+        write_csv(replans, f"planner_study_replans_{tag}")
+        write_csv(study, f"planner_study_{tag}")
+        print(f"wrote part {tag} ({len(per_plan)} plans in {time.perf_counter() - start:.0f} s)")
+        return
+    else:
+        per_plan, replans, study = run_study(args.study_shots, args.N, args.solver)
+        study = _machine_columns(study, cpu_start)
     with _show():
         print(study.to_string(index=False))
     for frame in (per_plan, replans):
