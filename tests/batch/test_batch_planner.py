@@ -86,13 +86,13 @@ def test_failed_plan_is_reported_by_name(shots, options):
 
 
 def test_plan_job_rejects_bad_input(shots):
-    from studykit.errors import BatchError
+    from studykit.errors import BatchError, SceneError
 
     with pytest.raises(BatchError, match="unknown method 'best'"):
         batch.plan_job(shots[0], "best")
     with pytest.raises(BatchError, match="must be a studykit.Shot"):
         batch.plan_job({"keyframes": []}, "ours")
-    with pytest.raises(BatchError, match="neither an example scene"):
+    with pytest.raises(SceneError, match="not an example scene .known: oldtown, riverside"):
         batch.plan_job(shots[0], "lookat", scene="no-such-city")
     with pytest.raises(BatchError, match="shot ids must be unique"):
         batch.plan_all([shots[0], shots[0]], ["ang"], cache=False)
