@@ -27,7 +27,7 @@ N_SHOTS = 1  # shots to render clips for
 METHODS = ["ours", "ang", "lookat"]
 RESOLUTION = None  # None: (320, 180) ((160, 90) when SMALL)
 FPS = None  # None: 15 (5 when SMALL)
-WORKERS = None  # processes; None: one per CPU (1 when SMALL)
+WORKERS = None  # processes of the batch; None: 1, as the renderer spreads each clip's frames over every core
 DASK = None  # None: local processes; "local" or a scheduler address: Dask
 
 # %%
@@ -43,7 +43,7 @@ from studykit.pipeline import workflow
 
 RESOLUTION = tuple(RESOLUTION or ((160, 90) if SMALL else (320, 180)))
 FPS = FPS or (5 if SMALL else 15)
-executor = batch.make_executor(WORKERS or (1 if SMALL else None), DASK)
+executor = batch.make_executor(WORKERS or 1, DASK)
 out = StudyOutput(root, "04-rendering", "4. Video rendering")
 plans = workflow.load_plans(root / "plans")
 complete = [shot_id for shot_id, g in plans.groupby("shot_id") if set(METHODS) <= set(g["method"])]
@@ -81,6 +81,7 @@ intent = workflow.render_clips(first[first["method"].isin(["ours", "ang"])], roo
                                fps=FPS, overlays=("intent", "label"), suffix="-intent", executor=executor,
                                cache=root / "cache")
 executor.shutdown()
+render.close_workers()  # the renderer's frame workers of this scene
 for r in intent.itertuples():
     out.media(r.clip, f"{r.shot_id}-{r.method}-intent", f"{r.shot_id}: {r.method} with the intended position")
 display(video(intent["clip"].iloc[0], width=RESOLUTION[0]))

@@ -92,6 +92,7 @@ media = root / "survey" / "media"
 with batch.make_executor(WORKERS or 1, DASK) as executor:
     files = workflow.render_survey_items(selection, plans, media, fps=FPS, resolution=RESOLUTION,
                                          target_resolution=RESOLUTION, executor=executor)
+render.close_workers()  # the renderer's frame workers
 cost = files.attrs["render"]
 files["path"] = [Path(os.path.relpath(p, root)).as_posix() for p in files["path"]]  # relative: same on every machine
 out.table(files, "media", "Media of the questionnaire items")
