@@ -5,12 +5,10 @@ from __future__ import annotations
 import pytest
 
 from studykit import cli
+from studykit import scene as scene_mod
+from studykit.datasets.example_study import with_true_targets  # noqa: E402
 from studykit.pipeline import workflow
 from studykit.pipeline.demo import locate
-
-pytest.importorskip("studykit.planner")
-scene_mod = pytest.importorskip("studykit.scene")
-from studykit.datasets.example_study import with_true_targets  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -6,10 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from studykit import batch
-
-planner = pytest.importorskip("studykit.planner", reason="the planner package is not importable yet")
-scene_mod = pytest.importorskip("studykit.scene", reason="the scene package is not importable yet")
+from studykit import batch, planner
+from studykit import scene as scene_mod
 from studykit.datasets.example_study import design_shot, participants, with_true_targets  # noqa: E402
 
 METHODS = ("ours", "ang", "lookat")

@@ -6,10 +6,8 @@ import warnings
 import numpy as np
 import pytest
 
-scene_mod = pytest.importorskip("studykit.scene")
-pytest.importorskip("studykit.render")
-
 from benchmarks.identify import IdlessScene, frame_landmark  # noqa: E402
+from studykit import scene as scene_mod
 from studykit.errors import StudykitWarning  # noqa: E402
 from studykit.identify import cylinder_iou, default_spacing, identify, jitter_box  # noqa: E402
 from studykit.shot import Shot  # noqa: E402

@@ -3,13 +3,11 @@ import math
 import numpy as np
 import pytest
 
-io = pytest.importorskip("studykit.io")
-pytest.importorskip("studykit.scene")
-
-from benchmarks.identify import frame_landmark  # noqa: E402
-from studykit.identify.cli import main  # noqa: E402
-from studykit.scene import city  # noqa: E402
-from studykit.shot import Shot  # noqa: E402
+from benchmarks.identify import frame_landmark
+from studykit import io
+from studykit.identify.cli import main
+from studykit.scene import city
+from studykit.shot import Shot
 
 
 @pytest.mark.slow

@@ -11,12 +11,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from studykit import io
+from studykit import scene as scene_mod
 from studykit.datasets import example_study as ex
-from studykit.pipeline.demo import locate
 from studykit.geometry import project_world
-
-io = pytest.importorskip("studykit.io")
-scene_mod = pytest.importorskip("studykit.scene")
+from studykit.pipeline.demo import locate
 
 COMMITTED = locate("data/example-study")
 

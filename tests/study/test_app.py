@@ -296,7 +296,7 @@ def test_cli_export_reads_back_with_the_analysis(client, tmp_path, definition):
     out = tmp_path / "responses.csv"
     assert main(["survey", "export", "--db", str(client.db_path), "--out", str(out)]) == 0
     assert out.read_text().splitlines()[0] == ",".join(EXPORT_COLUMNS)
-    responses = pytest.importorskip("studykit.analysis.responses", reason="analysis area not present")
+    from studykit.analysis import responses
     frame = responses.load_responses(out)
     assert len(frame) == 8 and set(frame["answer"]) == {1.0}
     assert main(["survey", "export", "--db", str(tmp_path / "missing.sqlite"), "--out", str(out)]) == 1
