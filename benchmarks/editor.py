@@ -169,12 +169,17 @@ def open_editor_notebook(page, lab: LabServer, timeout_s: float = 600.0):
     try:
         page.goto(lab.notebook_url())
         page.wait_for_selector(".jp-NotebookPanel .jp-Cell", timeout=60_000)
-        page.wait_for_function("() => { const w = window.jupyterapp && window.jupyterapp.shell.currentWidget;"
-                               " return w && w.sessionContext && w.context; }", timeout=120_000)
+        # the notebook panel among the main area's widgets (the "current" widget needs focus,
+        # which a headless page does not always get)
+        panel = ("(() => { const app = window.jupyterapp; if (!app) return null;"
+                 " for (const w of app.shell.widgets('main')) if (w.sessionContext && w.context) return w;"
+                 " return null; })()")
+        page.wait_for_function(f"() => {panel} !== null", timeout=120_000)
+        page.locator(".jp-NotebookPanel .jp-Cell").first.click()
         # run every cell once the notebook and its kernel session are ready (cells queue while
         # the kernel starts)
-        page.evaluate("async () => { const w = window.jupyterapp.shell.currentWidget;"
-                      " await w.context.ready; await w.sessionContext.ready;"
+        page.evaluate(f"async () => {{ const w = {panel}; await w.context.ready; await w.sessionContext.ready;"
+                      " window.jupyterapp.shell.activateById(w.id);"
                       " await window.jupyterapp.commands.execute('notebook:run-all-cells'); }")
         page.wait_for_selector("text=designed-litchi.csv", timeout=timeout_s * 1000)
         editor = page.locator(".sk-editor").first
@@ -196,8 +201,14 @@ def open_editor_notebook(page, lab: LabServer, timeout_s: float = 600.0):
 
 def drag_keyframe(page, editor, index: int, dx_px: float, dy_px: float, steps: int = 8) -> None:
     """Drag keyframe ``index``'s marker by (dx, dy) CSS pixels with the mouse."""
-    dot = editor.locator(f".sk-kf[data-index='{index}'] .sk-dot")
-    box = dot.bounding_box()
+    # find, scroll to and measure the marker in one step: the map is redrawn whenever a plan
+    # or trace arrives, which replaces the marker's element
+    box = editor.evaluate(
+        "(el, i) => { const d = el.querySelector(`.sk-kf[data-index='${i}'] .sk-dot`); if (!d) return null;"
+        " d.scrollIntoView({block: 'center', inline: 'nearest'}); const r = d.getBoundingClientRect();"
+        " return {x: r.x, y: r.y, width: r.width, height: r.height}; }", index)
+    if box is None:
+        raise RuntimeError(f"keyframe {index}'s marker is not on the page")
     x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
     page.mouse.move(x, y)
     page.mouse.down()
@@ -358,6 +369,7 @@ def main(argv=None) -> None:
         old = pd.read_csv(reports_dir() / "editor.csv")
         rows = _browser_rows(5 if args.quick else 15)
         frame = pd.concat([old[old["where"] != "browser"], pd.DataFrame(rows).assign(cpus=os.cpu_count())])
+        frame = frame.astype({"n_keyframes": int, "samples": int})
         print(frame.to_string(index=False))
         print(f"wrote {write_csv(frame, 'editor')}")
         return

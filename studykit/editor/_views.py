@@ -123,8 +123,7 @@ def preview_frame(scene, pose: PreviewPose, shot: Shot | None, target, fov_y: fl
     """The preview image (h, w, 3) uint8 of ``pose`` with the thirds grid and the projected
     box of ``target`` (a Target; None on a trajectory pose: the target of the keyframe
     nearest in progress)."""
-    from ..render import FrameInfo, render_frame, target_box, thirds_grid
-    from ..render import Camera
+    from ..render import Camera, FrameInfo, render_frame, target_box, thirds_grid
 
     cam = Camera(np.array(pose.position), pose.yaw, pose.pitch, fov_y, resolution)
     info = FrameInfo(camera=cam, time=pose.t_s, theta=pose.theta_m, trajectory=trajectory, shot=shot)

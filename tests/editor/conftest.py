@@ -29,4 +29,4 @@ def make_editor(scene):
 
     yield make
     for ed in made:
-        ed.close()
+        ed.close(timeout=1.0)  # a solve still running ends on its own (daemon threads; atexit waits)
