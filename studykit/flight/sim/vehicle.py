@@ -52,8 +52,6 @@ from .physics import Airframe, ControlLimits, _wrap
 
 __all__ = ["SimVehicle", "parse_udp_address"]
 
-# Largest step of simulated time taken between two reads of the socket (s).
-_MAX_LAG_S = 0.05
 _STREAM_GROUPS = {
     mavlink.MAV_DATA_STREAM_POSITION: ("LOCAL_POSITION_NED", "GLOBAL_POSITION_INT"),
     mavlink.MAV_DATA_STREAM_EXTRA1: ("ATTITUDE",),
@@ -257,13 +255,6 @@ class SimVehicle(CopterModes):
                     time.sleep(stall)
                     self._t_real0 += stall  # simulated time stood still meanwhile
                 target = (time.monotonic() - self._t_real0) * cfg.speedup
-                behind = target - self._t
-                if behind > _MAX_LAG_S:
-                    # The host is too busy to keep up: let simulated time fall behind (as a
-                    # lockstep SITL does) instead of catching up in a burst during which the
-                    # vehicle would hear nothing and fly on stale targets.
-                    self._t_real0 += (behind - _MAX_LAG_S) / cfg.speedup
-                    target = self._t + _MAX_LAG_S
                 self._receive()
                 steps = 0
                 while self._t + dt <= target and steps < 2000:
