@@ -113,7 +113,8 @@ def render_items(
     selected from (its trajectories must carry their :class:`~studykit.shot.Shot`, which
     has the targets and the intended screen positions). ``scene``: a
     :class:`studykit.scene.Scene`. Files of an earlier run for the same comparison (as
-    recorded in ``<item>/item.json``) are kept unless ``overwrite``; a folder holding
+    recorded in ``<item>/item.json``) rendered with the same settings (``<item>/render.json``:
+    fps, resolutions, shadows, antialiasing) are kept unless ``overwrite``; a folder holding
     another comparison is an error unless ``overwrite`` (then its files are replaced).
 
     ``antialias`` and ``workers`` go to :func:`studykit.render.render_video` (``"adaptive"``:
@@ -176,6 +177,15 @@ def render_items(
         folder = out / item
         meta = item_meta(str(row.shot_id), participant, str(row.baseline), reference)
         _prepare_item_folder(folder, meta, overwrite)
+        # clips of an earlier run are reused only when they were rendered with these settings
+        settings = {"fps": float(fps), "resolution": list(resolution), "target_resolution": list(still_resolution),
+                    "shadows": bool(shadows), "antialias": antialias}
+        settings_path = folder / "render.json"
+        try:
+            same_settings = json.loads(settings_path.read_text(encoding="utf-8")) == settings
+        except (OSError, ValueError):
+            same_settings = False
+        stale = overwrite or not same_settings
 
         for q in questionnaires:
             overlays = [intended_cross()] if q == "INTENT" else []
@@ -183,10 +193,10 @@ def render_items(
                 path = out / clip_path(item, method, q)
                 key = (str(row.shot_id), participant, method, q)
                 if key in rendered:
-                    if rendered[key] != path and (overwrite or not path.is_file()):
+                    if rendered[key] != path and (stale or not path.is_file()):
                         _reuse(rendered[key], path)
                 else:
-                    if overwrite or not path.is_file():
+                    if stale or not path.is_file():
                         render_video(scene, traj, path, fps=fps, resolution=resolution, overlays=overlays,
                                      shadows=shadows, antialias=antialias, workers=workers, progress=False)
                     rendered[key] = path
@@ -194,11 +204,12 @@ def render_items(
                 manifest.append({"item": item, "questionnaire": q, "kind": "clip", "method": method, "path": str(path)})
         for j, (kf, target) in enumerate(targets):
             path = out / target_path(item, j)
-            if overwrite or not path.is_file():
+            if stale or not path.is_file():
                 image = render_frame(scene, kf.position, kf.yaw, kf.pitch, shot.fov_y, still_resolution,
                                      shadows=shadows, antialias=antialias, overlays=[target_box(target)])
                 save_png(image, path)
             manifest.append({"item": item, "questionnaire": "", "kind": "target", "method": "", "path": str(path)})
         atomic_write_text(folder / ITEM_META, json.dumps(meta, indent=2) + "\n", make_dirs=False, error=SurveyError)
+        atomic_write_text(settings_path, json.dumps(settings, indent=2) + "\n", make_dirs=False, error=SurveyError)
     bar.close()
     return pd.DataFrame(manifest, columns=["item", "questionnaire", "kind", "method", "path"])

@@ -62,7 +62,7 @@ def test_every_clip_and_target_still_is_written(rendered):
     _, _, media, manifest = rendered
     names = sorted(p.name for p in (media / "ang-01").iterdir())
     assert names == ["ang-aesthetics.mp4", "ang-intent.mp4", "item.json", "ours-aesthetics.mp4",
-                     "ours-intent.mp4", "target-0.png"]
+                     "ours-intent.mp4", "render.json", "target-0.png"]
     assert len(manifest) == 5 and set(manifest["kind"]) == {"clip", "target"}
 
 
@@ -126,3 +126,15 @@ def test_a_shot_selected_for_two_baselines_renders_its_reference_clips_once(rend
     for q, group in ours.groupby("questionnaire"):
         a, b = (Path(p) for p in group["path"])
         assert a != b and a.read_bytes() == b.read_bytes(), q
+
+
+def test_other_render_settings_render_the_clips_again(rendered, scene, tmp_path):
+    selection, plans, _, _ = rendered
+    media = tmp_path / "media"
+    render_items(selection, plans, scene, media, fps=2, resolution=(64, 36), progress=False, shadows=False)
+    first = (media / "ang-01" / "ours-intent.mp4").stat().st_mtime_ns
+    render_items(selection, plans, scene, media, fps=2, resolution=(64, 36), progress=False, shadows=False)
+    assert (media / "ang-01" / "ours-intent.mp4").stat().st_mtime_ns == first, "same settings: the clip is kept"
+    render_items(selection, plans, scene, media, fps=2, resolution=(96, 54), progress=False, shadows=False)
+    _, frames = render.read_video_frames(media / "ang-01" / "ours-intent.mp4")
+    assert next(iter(frames)).shape[:2] == (54, 96), "a new resolution renders the clip again"
