@@ -235,7 +235,9 @@ def _run_all(chosen, executed, common, record, previous, run_path, kernel, progr
         entry.update(status="ok", seconds=round(time.perf_counter() - t0, 2))
         record["notebooks"].append(entry)
         previous.pop(nb.stem, None)
-        write_json(run_path, record)
+        # with the notebooks not re-run, so that an interrupted run loses none of their timings
+        write_json(run_path, {**record, "notebooks": sorted(record["notebooks"] + list(previous.values()),
+                                                            key=lambda e: e["name"])})
 
 
 def main(argv: list[str] | None = None) -> int:
