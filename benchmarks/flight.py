@@ -76,12 +76,12 @@ def _vehicle_envelope():
         return read_envelope(link)
 
 
-def _plans(envelope, n: int):
+def _plans(envelope, n: int, start: int = 0):
     from studykit.flight.retime import retime
     from studykit.planner import plan as plan_shot
     from studykit.shot import Shot
 
-    files = sorted((Path.cwd() / "data" / "benchmarks").glob("bench-*.json"))[:n]
+    files = sorted((Path.cwd() / "data" / "benchmarks").glob("bench-*.json"))[start : start + n]
     out = []
     for f in files:
         shot = Shot.from_dict(json.loads(f.read_text()))
@@ -212,6 +212,8 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="3 shots, no real-time run")
     parser.add_argument("--shots", type=int, default=None, help="benchmark shots to fly (default: all)")
     parser.add_argument("--feedforward-shots", type=int, default=3, help="shots also flown without yaw-rate feed-forward")
+    parser.add_argument("--start", type=int, default=0, help="first benchmark shot (to fly the set in parts)")
+    parser.add_argument("--no-aborts", action="store_true", help="skip the abort paths")
     args, _ = parser.parse_known_args(argv)
     n = args.shots if args.shots is not None else (3 if args.quick else 1000)
     envelope = _vehicle_envelope()
@@ -221,7 +223,7 @@ def main(argv=None) -> int:
         orbit = orbit_trajectory(duration_s=60.0, radius_m=15.0, altitude_m=10.0, arc_deg=300.0)
         print("flying: orbit in real time (jitter)", flush=True)
         rows.append(_fly("orbit real time", orbit, speedup=1.0, hold=False))
-    plans = _plans(envelope, n)
+    plans = _plans(envelope, n, args.start)
     for k, (name, plan, plan_cpu, retimed) in enumerate(plans):
         print(f"flying: {name} ({plan.end_time:.0f} s plan{'; ' + retimed if retimed else ''})", flush=True)
         row = _fly(name, plan)
@@ -230,7 +232,7 @@ def main(argv=None) -> int:
         if k < args.feedforward_shots:
             row = _fly(f"{name} no yaw-rate ff", plan, yaw_ff=False, hold=False)
             rows.append(row)
-    if plans:
+    if plans and not args.no_aborts:
         print(f"abort paths on {plans[0][0]}", flush=True)
         rows += _abort_paths(plans[0][1])
     df = pd.DataFrame(rows)
