@@ -53,13 +53,16 @@ def _overlay_objects(names: Sequence[str]) -> list:
     return [build[n]() for n in names]
 
 
-def _render(traj, scene: str, path: str, resolution: tuple[int, int], fps: float, overlays: tuple[str, ...], shadows: bool) -> str:
+def _render(traj, scene: str, path: str, resolution: tuple[int, int], fps: float, overlays: tuple[str, ...], shadows: bool,
+            antialias: int | str = 1) -> str:
     """Worker side of a render job: the clip at ``path`` (returns the path)."""
     from .. import render
 
+    # workers=1: the batch already spreads clips over its executor's processes; a frame pool
+    # inside a pool worker would oversubscribe the cores and keep the worker from shutting down
     render.render_video(
         load_scene_ref(scene), traj, path, fps=fps, resolution=tuple(resolution),
-        overlays=_overlay_objects(overlays), shadows=shadows, progress=False,
+        overlays=_overlay_objects(overlays), shadows=shadows, antialias=antialias, progress=False, workers=1,
     )
     return str(path)
 
@@ -73,11 +76,14 @@ def render_job(
     fps: float = 30.0,
     overlays: Sequence[str] = (),
     shadows: bool = True,
+    antialias: int | str = 1,
     name: str | None = None,
 ) -> Job:
     """A :class:`Job` rendering ``traj`` in ``scene`` (a reference as in :func:`plan_job`) to the
-    MP4 ``path``, with named ``overlays`` (:data:`OVERLAYS`). Cached: a re-run with the same
-    trajectory and settings skips the render while the file exists."""
+    MP4 ``path``, with named ``overlays`` (:data:`OVERLAYS`) and ``antialias`` (1..4 rays per
+    pixel side, or ``"adaptive"`` edge supersampling). Cached by the trajectory, the scene's
+    definition, the render settings and the renderer's code version: a re-run with the same
+    inputs skips the render while the file exists."""
     overlays = tuple(overlays)
     _overlay_objects(overlays)  # fail early, in the caller, on a misspelt overlay
     path = str(Path(path).resolve())
@@ -85,9 +91,10 @@ def render_job(
         name=name or Path(path).stem,
         func=_render,
         kwargs={"traj": traj, "scene": scene, "path": path, "resolution": tuple(resolution), "fps": float(fps),
-                "overlays": overlays, "shadows": bool(shadows)},
+                "overlays": overlays, "shadows": bool(shadows), "antialias": antialias},
         inputs={"traj": trajectory_inputs(traj), "scene": scene_inputs(scene), "path": path,
-                "resolution": list(resolution), "fps": float(fps), "overlays": list(overlays), "shadows": bool(shadows)},
+                "resolution": list(resolution), "fps": float(fps), "overlays": list(overlays), "shadows": bool(shadows),
+                "antialias": antialias},
         code=RENDER_CODE,
         outputs=(path,),
     )
