@@ -100,12 +100,12 @@ n_clips = int((files["kind"] == "clip").sum())
 # CPU time grows with pixels x frames; the 1280x720, 30 fps set of a real study, scaled from this run
 scale = (1280 * 720 * 30) / (RESOLUTION[0] * RESOLUTION[1] * FPS)
 out.note(f"Survey clips rendered at {RESOLUTION[0]}x{RESOLUTION[1]}, {FPS:g} fps for the demo: {n_clips} clip files, "
-         f"{cost['cpu_s']:.0f} s CPU ({cost['wall_s']:.0f} s wall, {cost['jobs']} shots in parallel). A perceptual study "
+         f"{cost['cpu_s']:.0f} s CPU ({cost['wall_s']:.0f} s wall for {cost['jobs']} shots). A perceptual study "
          f"needs 1280x720 at 30 fps (the default of studykit.study.render_items): about {cost['cpu_s'] * scale / 3600:.1f} "
          f"CPU hours for these items (x{scale:.0f} pixels x frames). Render them with "
          f"`python -m studykit.pipeline.demo --only 05 06 --param RESOLUTION=[1280,720] --param FPS=30` "
          f"(add --param DASK=<scheduler address> for a Dask cluster), or every plan's clip with "
-         f"`studykit batch render {OUT_DIR}/plans -o clips-720p --resolution 1280x720 --fps 30 [--dask ADDRESS]`.",
+         f"`studykit batch render <study folder>/plans -o clips-720p --resolution 1280x720 --fps 30 [--dask ADDRESS]`.",
          name="resolution", key=6)
 print(f"{n_clips} clips, {cost['cpu_s']:.0f} s CPU")
 files.head()

@@ -361,16 +361,37 @@ def render_survey_items(selection, plans, media_folder: str | os.PathLike, *, ex
                     "scene": batch.scene_inputs(scene_of[shot_id]), "out_folder": media, "options": options},
             code=batch.RENDER_CODE + ("studykit.study",),
         ))
+    cpu_before = _cpu_seconds()
     result = batch.run(jobs, executor, cache=False, max_workers=max_workers, progress=progress,
                        desc=f"rendering survey items ({len(jobs)} shots)")
+    cpu_here = _cpu_seconds() - cpu_before
     files = pd.DataFrame([rec for records in result.values().values() for rec in records])
     order = {item: i for i, item in enumerate(_item_ids(selection))}
     files = files.sort_values("item", key=lambda s: s.map(order), kind="stable").reset_index(drop=True)
     jobs_table = result.table()
-    # what the rendering cost, for scaling it to another resolution (the report's note)
-    files.attrs["render"] = {"cpu_s": float(jobs_table["cpu_seconds"].fillna(0).sum()),
-                             "wall_s": float(result.wall_s), "jobs": len(jobs)}
+    # what the rendering cost, for scaling it to another resolution (the report's note): the
+    # CPU of this process and of its frame workers when the jobs ran here, else the workers' own
+    in_process = isinstance(executor, batch.SerialExecutor) or (executor is None and max_workers == 1)
+    cpu = cpu_here if in_process else float(jobs_table["cpu_seconds"].fillna(0).sum())
+    files.attrs["render"] = {"cpu_s": float(cpu), "wall_s": float(result.wall_s), "jobs": len(jobs)}
     return files
+
+
+def _cpu_seconds() -> float:
+    """CPU seconds of this process, its finished children and its live child processes (the
+    renderer's frame workers)."""
+    import psutil
+
+    me = psutil.Process()
+    t = me.cpu_times()
+    total = t.user + t.system + t.children_user + t.children_system
+    for child in me.children(recursive=True):
+        try:
+            c = child.cpu_times()
+        except psutil.Error:  # ended meanwhile: counted in children_* once reaped
+            continue
+        total += c.user + c.system
+    return float(total)
 
 
 def _item_ids(selection) -> list[str]:
