@@ -1,4 +1,4 @@
-"""Frames, rotations, projection and the camera frustum (DESIGN.md §1).
+"""Frames, rotations, projection and the camera frustum (docs/design.md §1).
 
 World frame ``I``: right-handed, y up, x north, z east. Camera view frame ``V``: x forward,
 y up, z right; at zero yaw and pitch it coincides with ``I``. Yaw is a compass heading

@@ -1,4 +1,4 @@
-"""The core objects every part of studykit shares (DESIGN.md §2).
+"""The core objects every part of studykit shares (docs/design.md §2).
 
 ``Target`` (a vertical bounding cylinder), ``Keyframe``, ``Shot`` (what a user designs) and
 ``Trajectory`` (what the planner makes). All are immutable; their arrays are read-only

@@ -1,4 +1,4 @@
-"""Composition rules: where on the screen a keyframe's target should be (DESIGN.md §3 item 2).
+"""Composition rules: where on the screen a keyframe's target should be (docs/design.md §3 item 2).
 
 The paper (Eq. 2) snaps the direction in which a keyframe sees its target to the nearest of
 a set ``L`` of desirable screen positions. The rule is a parameter here:
@@ -18,7 +18,7 @@ Each rule is an object in one registry: a new rule is one :func:`register_rule` 
 :class:`Rule` subclass with its own ``snap``), and the planner's ``PlannerOptions(rule=...)``,
 the reference splines and the metrics take it from there.
 
-Screen coordinates are ``u`` right, ``v`` up in [-1, 1] (DESIGN.md §1).
+Screen coordinates are ``u`` right, ``v`` up in [-1, 1] (docs/design.md §1).
 """
 
 from __future__ import annotations

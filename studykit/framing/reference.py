@@ -15,7 +15,7 @@ every shot with up to ``capacity`` keyframes.
 * ``f_t(θ)`` (5,) = ``[p_t, r_t, h_t]``: the keyframes' targets, shape-preserving (PCHIP)
   interpolation on the same knots — no overshoot between two keyframes on the same target.
 * ``v_d(θ)`` (3,): the snapped camera-to-target view directions of the keyframes (paper
-  Eq. 1–2, with correction 1 of DESIGN.md §3: camera *to* target), PCHIP-interpolated; the
+  Eq. 1–2, with correction 1 of docs/design.md §3: camera *to* target), PCHIP-interpolated; the
   cost normalises it.
 * ``ang``: the keyframes' unwrapped camera yaw and pitch, PCHIP-interpolated.
 * ``lookat``: the points where the keyframes' centre rays hit the scene, PCHIP-interpolated.

@@ -1,6 +1,6 @@
 """2D target boxes on the screen, and the plain-code refinement path.
 
-A box is ``(u0, v0, u1, v1)`` in screen coordinates (DESIGN.md §1: ``u`` right, ``v`` up,
+A box is ``(u0, v0, u1, v1)`` in screen coordinates (docs/design.md §1: ``u`` right, ``v`` up,
 both in [−1, 1], the image centre at (0, 0)) with ``u0 < u1`` and ``v0 < v1``; this is the
 layout of :attr:`studykit.shot.Keyframe.target_box`. Widgets and images count pixels from
 the top-left corner instead; :func:`pixel_box_to_screen` and :func:`screen_box_to_pixel`

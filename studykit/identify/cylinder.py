@@ -1,4 +1,4 @@
-"""Bounding cylinders of point clusters (paper Appendix F with DESIGN.md correction 5) and
+"""Bounding cylinders of point clusters (paper Appendix F with docs/design.md correction 5) and
 the exact volume IoU of two vertical cylinders.
 
 Appendix F takes the two points of a cluster that are farthest apart horizontally (in x/z),

@@ -1,4 +1,4 @@
-"""Geodetic <-> local world frame (DESIGN.md §1).
+"""Geodetic <-> local world frame (docs/design.md §1).
 
 Geodetic points convert with pymap3d to ENU about a :class:`~studykit.shot.GeoOrigin` and
 then to the world frame ``x = north, y = up, z = east``. Directions (a camera's heading and

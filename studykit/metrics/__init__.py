@@ -1,4 +1,4 @@
-"""The numbers every comparison reports (DESIGN.md §4): pure functions on trajectories.
+"""The numbers every comparison reports (docs/design.md §4): pure functions on trajectories.
 
 They measure any trajectory — planned, flown or imported — against the shot's framing
 references (:mod:`studykit.framing`), never against the planner's internals.

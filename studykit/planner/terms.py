@@ -1,4 +1,4 @@
-"""The framing and visibility cost terms (paper Eq. 3–11 with DESIGN.md §3 corrections 1, 3, 4).
+"""The framing and visibility cost terms (paper Eq. 3–11 with docs/design.md §3 corrections 1, 3, 4).
 
 Every function works on NumPy arrays and on CasADi symbols (column vectors (3, 1)), so that
 the optimiser, the tests and the metrics share one definition.
@@ -20,7 +20,7 @@ lies ``r`` along the horizontal part of the normal, whose length is
 
 are all ≥ 0 exactly when the whole cylinder is inside the frustum. For ``n_k`` perpendicular to
 the view direction's horizontal plane this reduces to the silhouette points ``p_t ± r e`` of
-DESIGN.md (``e`` horizontal, perpendicular to the camera-to-target direction). The smooth
+docs/design.md (``e`` horizontal, perpendicular to the camera-to-target direction). The smooth
 penalty is::
 
     c_v = [x(p_v) > 0] · Σ_{k,±} max(0, −d_{k,±} / ‖p_v‖)²

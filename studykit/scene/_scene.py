@@ -319,7 +319,7 @@ class Scene:
         """Vertical bounding cylinder of one object as a :class:`~studykit.shot.Target`.
 
         Height spans the object's vertical extent; the radius is half the largest
-        horizontal distance between two of its points (DESIGN.md correction 5: the paper's
+        horizontal distance between two of its points (docs/design.md correction 5: the paper's
         Appendix F takes the whole spread, a diameter), found on the convex hull; the
         centre is the midpoint of that farthest pair at half height.
         """

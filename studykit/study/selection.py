@@ -2,7 +2,7 @@
 
 The paper picked, for each baseline, the 5 shots whose baseline trajectory differs most from
 the ``ours`` trajectory of the same keyframes, so that viewers see a visible difference. The
-discrepancy of two trajectories is DESIGN.md §4's
+discrepancy of two trajectories is docs/design.md §4's
 ``Σ_i ‖p_i − p'_i‖ + angle(q_i, q'_i)`` (metres plus degrees, both resampled to the same
 stages), computed by :func:`studykit.metrics.discrepancy`.
 

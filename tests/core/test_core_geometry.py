@@ -1,4 +1,4 @@
-"""Frames, projection and rotations (DESIGN.md §1)."""
+"""Frames, projection and rotations (docs/design.md §1)."""
 
 import math
 
@@ -17,7 +17,7 @@ aspects = st.floats(0.5, 2.5)
 
 
 def test_heading_90_looks_east_and_pitch_up_looks_up():
-    # DESIGN.md §1: x north, z east, y up; yaw is a compass heading, pitch > 0 above horizon
+    # docs/design.md §1: x north, z east, y up; yaw is a compass heading, pitch > 0 above horizon
     np.testing.assert_allclose(geometry.forward(0.0, 0.0), [1, 0, 0], atol=1e-15)
     np.testing.assert_allclose(geometry.forward(math.pi / 2, 0.0), [0, 0, 1], atol=1e-15)
     np.testing.assert_allclose(geometry.forward(0.0, math.pi / 2), [0, 1, 0], atol=1e-15)

@@ -1,4 +1,4 @@
-"""Composition rules (DESIGN.md §3 item 2, correction 2 of the paper's Eq. 2)."""
+"""Composition rules (docs/design.md §3 item 2, correction 2 of the paper's Eq. 2)."""
 
 import math
 

@@ -30,7 +30,7 @@ def test_points_on_a_cylinder_give_it_back_radius_not_diameter():
 
 def test_rectangle_footprint_radius_is_half_the_diagonal():
     # Corners of a 6 x 8 m box: the farthest pair is a diagonal of length 10 -> radius 5,
-    # centre at the box centre (Appendix F with DESIGN.md correction 5).
+    # centre at the box centre (Appendix F with docs/design.md correction 5).
     x, z = np.meshgrid([0.0, 6.0], [0.0, 8.0])
     pts = np.concatenate([np.stack([x.ravel(), np.full(4, y), z.ravel()], 1) for y in (1.0, 4.0)])
     pts = np.concatenate([pts, np.random.default_rng(0).uniform([0, 1, 0], [6, 4, 8], (200, 3))])

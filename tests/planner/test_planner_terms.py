@@ -1,4 +1,4 @@
-"""Framing and visibility terms, and the corrections 1, 3, 4 of DESIGN.md §3.
+"""Framing and visibility terms, and the corrections 1, 3, 4 of docs/design.md §3.
 
 Each correction test computes the paper's literal formula inline and shows that it fails
 the property the corrected term satisfies."""

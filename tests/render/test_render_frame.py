@@ -17,7 +17,7 @@ FOV = math.radians(50)
 
 
 def _pixel_directions(yaw, pitch, fov_y, w, h):
-    """Pixel-centre ray directions written out from DESIGN.md §1 (not via geometry)."""
+    """Pixel-centre ray directions written out from docs/design.md §1 (not via geometry)."""
     tx, ty = (w / h) * math.tan(fov_y / 2), math.tan(fov_y / 2)
     cols, rows = np.meshgrid(np.arange(w), np.arange(h))
     u = 2 * (cols + 0.5) / w - 1

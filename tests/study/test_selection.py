@@ -43,7 +43,7 @@ def flown(start, velocity_mps=(1.0, 0.0, 0.0), yaw_rate=0.0, method="ours", n=N,
 
 
 def reference_metric(a: Trajectory, b: Trajectory) -> float:
-    """DESIGN.md §4 on identical stage times: Σ ‖p − p'‖ + angle(q, q') in degrees."""
+    """docs/design.md §4 on identical stage times: Σ ‖p − p'‖ + angle(q, q') in degrees."""
     qa = quaternion_from_yaw_pitch(a.camera_yaw, a.camera_pitch)
     qb = quaternion_from_yaw_pitch(b.camera_yaw, b.camera_pitch)
     return float(np.sum(np.linalg.norm(a.position - b.position, axis=1)) + np.sum(np.degrees(quaternion_angle(qa, qb))))
