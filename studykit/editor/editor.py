@@ -49,7 +49,8 @@ def _close_all() -> None:
 
 class ShotEditor(Background, Outputs):
     """Edit ``shot`` (a :class:`~studykit.shot.Shot`, or None to start from nothing) over
-    ``scene`` (a :class:`~studykit.scene.Scene` or an example scene's name).
+    ``scene`` (a :class:`~studykit.scene.Scene`, or a reference :func:`studykit.scene.resolve`
+    reads: an example name, ``city:SEED`` or a mesh file).
 
     ``baseline``: the method drawn beside ``ours`` (``ang``, ``lookat`` or ``ours-cf``);
     ``options``: :class:`~studykit.planner.PlannerOptions` (default ``N=40``);
@@ -68,10 +69,10 @@ class ShotEditor(Background, Outputs):
                  debounce_s: float = 0.03, keep_aim: bool = True, nudge_m: float = 1.0, shot_id: str = "editor",
                  clearance_m: float | None = None, scene_aware: bool = False) -> None:
         from ..planner import PlannerOptions
-        from ..scene import Scene, example
+        from ..scene import Scene, resolve
 
         if isinstance(scene, str):
-            scene = example(scene)
+            scene = resolve(scene, where="ShotEditor(scene=...)")
         if not isinstance(scene, Scene):
             raise EditorError(f"ShotEditor: scene must be a studykit Scene or an example scene's name, got {type(scene).__name__}")
         if baseline not in _BASELINES:
