@@ -6,6 +6,7 @@
 #       extension: .py
 #       format_name: percent
 #       format_version: '1.3'
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -27,6 +28,7 @@ N_SHOTS = 1  # shots to render clips for
 METHODS = ["ours", "ang", "lookat"]
 RESOLUTION = None  # None: (320, 180) ((160, 90) when SMALL)
 FPS = None  # None: 15 (5 when SMALL)
+ANTIALIAS = 1  # 1 ray per pixel for these previews; "adaptive" (edge supersampling) is the study clips' default
 WORKERS = None  # processes of the batch; None: 1, as the renderer spreads each clip's frames over every core
 DASK = None  # None: local processes; "local" or a scheduler address: Dask
 
@@ -51,7 +53,7 @@ chosen = complete[:N_SHOTS]  # the first shots planned with every method
 subset = plans[plans["shot_id"].isin(chosen) & plans["method"].isin(METHODS)]
 
 # %%
-clips = workflow.render_clips(subset, root / "clips", resolution=RESOLUTION, fps=FPS, overlays=("label",),
+clips = workflow.render_clips(subset, root / "clips", resolution=RESOLUTION, fps=FPS, overlays=("label",), antialias=ANTIALIAS,
                               executor=executor, cache=root / "cache")
 for r in clips.itertuples():
     out.media(r.clip, f"{r.shot_id}-{r.method}", f"{r.shot_id}: {r.method}")
@@ -78,7 +80,7 @@ display(video(pairs[0], width=2 * RESOLUTION[0]))
 # %%
 first = subset[subset["shot_id"] == chosen[0]]
 intent = workflow.render_clips(first[first["method"].isin(["ours", "ang"])], root / "clips", resolution=RESOLUTION,
-                               fps=FPS, overlays=("intent", "label"), suffix="-intent", executor=executor,
+                               fps=FPS, overlays=("intent", "label"), suffix="-intent", antialias=ANTIALIAS, executor=executor,
                                cache=root / "cache")
 executor.shutdown()
 render.close_workers()  # the renderer's frame workers of this scene

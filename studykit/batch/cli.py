@@ -4,7 +4,7 @@
 
     studykit batch plan data/example-study -o plans/ [--methods ours ang] [--N 100]
         [--workers 2 | --dask local | --dask tcp://scheduler:8786] [--cache DIR | --no-cache]
-    studykit batch render plans/ -o clips/ [--methods ours ang] [--resolution 640x360] [--fps 30]
+    studykit batch render plans/ -o clips/ [--methods ours ang] [--resolution 1280x720] [--fps 30]
         [--overlays label intent] [--workers 2 | --dask ...]
     studykit batch cache [--cache DIR] [--clear]
 
@@ -33,6 +33,18 @@ def _resolution(text: str) -> tuple[int, int]:
     if w <= 0 or h <= 0:
         raise argparse.ArgumentTypeError(f"resolution {text!r}: width and height must be positive")
     return w, h
+
+
+def _antialias(text: str):
+    if text == "adaptive":
+        return text
+    try:
+        k = int(text)
+    except ValueError:
+        k = 0
+    if not 1 <= k <= 4:
+        raise argparse.ArgumentTypeError(f"antialias {text!r}: expected 'adaptive' or 1, 2, 3 or 4")
+    return k
 
 
 def _executor_args(p: argparse.ArgumentParser) -> None:
@@ -124,7 +136,7 @@ def _render(args) -> int:
     executor = batch.make_executor(args.workers, args.dask)
     try:
         clips = workflow.render_clips(plans, args.out, resolution=args.resolution, fps=args.fps,
-                                      overlays=tuple(args.overlays), executor=executor, cache=_cache(args),
+                                      overlays=tuple(args.overlays), antialias=args.antialias, executor=executor, cache=_cache(args),
                                       progress=not args.quiet)
     finally:
         executor.shutdown()
@@ -168,8 +180,10 @@ def register(subparsers) -> None:
     r.add_argument("plans", type=Path, help="a folder written by 'studykit batch plan'")
     r.add_argument("-o", "--out", type=Path, required=True, help="folder for <shot_id>/<method>.mp4")
     r.add_argument("--methods", nargs="+", default=None)
-    r.add_argument("--resolution", type=_resolution, default=(640, 360))
-    r.add_argument("--fps", type=float, default=30.0)
+    r.add_argument("--resolution", type=_resolution, default=(1280, 720), help="WIDTHxHEIGHT of the clips")
+    r.add_argument("--fps", type=float, default=30.0, help="frames per second")
+    r.add_argument("--antialias", type=_antialias, default="adaptive",
+                   help="'adaptive' (extra rays on edges only) or 1..4 rays per pixel side")
     r.add_argument("--overlays", nargs="*", default=["label"], choices=list(batch_mod.OVERLAYS))
     _executor_args(r)
     r.set_defaults(func=_render)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -58,11 +59,15 @@ def _render(traj, scene: str, path: str, resolution: tuple[int, int], fps: float
     """Worker side of a render job: the clip at ``path`` (returns the path)."""
     from .. import render
 
-    # workers=1: the batch already spreads clips over its executor's processes; a frame pool
-    # inside a pool worker would oversubscribe the cores and keep the worker from shutting down
+    # In a worker process of the batch's executor the clips are already spread over the cores:
+    # one frame process per clip there (a frame pool inside a pool worker oversubscribed the
+    # cores and kept the worker from shutting down). In-process, the clip's frames use every
+    # core. Frames are the same bit for bit either way.
+    in_pool_worker = multiprocessing.parent_process() is not None
     render.render_video(
         load_scene_ref(scene), traj, path, fps=fps, resolution=tuple(resolution),
-        overlays=_overlay_objects(overlays), shadows=shadows, antialias=antialias, progress=False, workers=1,
+        overlays=_overlay_objects(overlays), shadows=shadows, antialias=antialias, progress=False,
+        workers=1 if in_pool_worker else None,
     )
     return str(path)
 

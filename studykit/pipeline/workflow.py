@@ -300,12 +300,13 @@ def method_summary(metrics):
 # --------------------------------------------------------------------------- rendering
 
 
-def render_clips(plans, folder: str | os.PathLike, *, resolution=(640, 360), fps: float = 30.0,
-                 overlays: Sequence[str] = ("label",), suffix: str = "", executor=None, cache=None,
-                 max_workers: int | None = None, progress: bool = True):
+def render_clips(plans, folder: str | os.PathLike, *, resolution=(1280, 720), fps: float = 30.0,
+                 overlays: Sequence[str] = ("label",), suffix: str = "", antialias: int | str = "adaptive",
+                 executor=None, cache=None, max_workers: int | None = None, progress: bool = True):
     """Render every plan of ``plans`` to ``<folder>/<shot_id>/<method><suffix>.mp4`` through
-    the batch layer (a process per core: the renderer is single-threaded). Returns the
-    table of plans with a ``clip`` column."""
+    the batch layer (one clip per worker process; each clip renders in its worker). Study
+    quality by default: 1280x720, adaptive edge anti-aliasing. Returns the table of plans with
+    a ``clip`` column."""
     from .. import batch
 
     folder = Path(folder)
@@ -314,7 +315,7 @@ def render_clips(plans, folder: str | os.PathLike, *, resolution=(640, 360), fps
         path = folder / r.shot_id / f"{r.method}{suffix}.mp4"
         path.parent.mkdir(parents=True, exist_ok=True)
         jobs.append(batch.render_job(r.trajectory, r.scene, path, resolution=resolution, fps=fps,
-                                     overlays=overlays, name=f"{r.shot_id}/{r.method}{suffix}"))
+                                     overlays=overlays, antialias=antialias, name=f"{r.shot_id}/{r.method}{suffix}"))
     result = batch.run(jobs, executor, cache=cache, max_workers=max_workers, progress=progress, desc="rendering clips")
     out = plans.drop(columns=["trajectory"]).copy()
     out["clip"] = [Path(v) for v in result.values().values()]
