@@ -6,6 +6,7 @@
 #       extension: .py
 #       format_name: percent
 #       format_version: '1.3'
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -115,3 +116,92 @@ out.table(metrics, "metrics", "Metrics of every plan")
 summary = workflow.method_summary(metrics)
 out.table(summary, "summary", "Metrics per method over all shots")
 summary
+
+# %% [markdown]
+# ## Scene-aware planning
+# The plans above ignore the scene, as the paper does: nothing keeps the camera out of the
+# buildings or the target in sight. First, how close every plan comes to the scene and how
+# often another object hides the target (`studykit.metrics.scene`, exact open3d distances and
+# ray casts). To keep the demo fast these are measured at `SCENE_FPS` = 5 frames per second,
+# not at the video rate, so a brief pass closer than the sampled frames can be missed.
+
+# %%
+import pandas as pd
+
+from studykit.errors import PlanningError, ShotError
+from studykit.metrics import summary as plan_summary
+from studykit.metrics.scene import scene_summary
+from studykit.planner import plan
+
+SCENE_FPS = 5.0  # low on purpose: a demo; the videos run at 30 fps
+scene_rows = []
+for r in plans.itertuples():
+    row = scene_summary(r.trajectory, scenes[r.scene], SCENE_FPS)
+    scene_rows.append({"shot_id": r.shot_id, "method": r.method, **row})
+scene_metrics = pd.DataFrame(scene_rows)
+out.table(scene_metrics, "scene-metrics", f"Clearance and occlusion of every plan (scene-free planning, {SCENE_FPS:g} fps)")
+per_method = scene_metrics.groupby("method", sort=False).agg(
+    plans=("shot_id", "size"),
+    shots_below_clearance=("min_clearance_m", lambda s: int((s < options.clearance_m).sum())),
+    min_clearance_m=("min_clearance_m", "min"),
+    occluded_frames_share=("occluded_share", "mean"),
+    visible_unoccluded_share=("visible_unoccluded_share", "mean"),
+).reset_index()
+out.table(per_method, "scene-summary", "Clearance and occlusion per method (scene-free planning)", key=7,
+          caption=f"Measured at {SCENE_FPS:g} fps on the scene mesh. shots_below_clearance: plans whose camera comes "
+                  f"closer than clearance_m = {options.clearance_m:g} m to any scene triangle (negative clearance: "
+                  "inside geometry); occluded_frames_share: mean over plans of the share of frames with the target "
+                  "hidden by another object; visible_unoccluded_share: mean share of frames with the target fully "
+                  "in frame and not occluded.")
+per_method
+
+# %% [markdown]
+# ### One shot, planned without and with the scene
+# The shot is chosen by a rule: the one whose scene-free `ours` plan comes closest to the
+# scene (smallest minimum clearance). It is planned again with `plan(shot, "ours", options,
+# scene=...)`, which keeps `PlannerOptions.clearance_m` from every triangle, and the new plan
+# is measured the same way.
+
+# %%
+ours_scene = scene_metrics[scene_metrics["method"] == "ours"]
+if ours_scene.empty:
+    aware_shot = None
+    out.note("No scene-free ours plan solved, so there is no shot to plan with the scene.")
+    print("no ours plan to compare")
+else:
+    worst = ours_scene.loc[ours_scene["min_clearance_m"].idxmin()]
+    aware_shot = worst["shot_id"]
+    aware_rule = (f"the smallest minimum clearance of a scene-free ours plan: {worst['min_clearance_m']:.2f} m "
+                  f"at t = {worst['min_clearance_time_s']:.1f} s from {worst['min_clearance_object']}")
+    out.note(f"Scene-aware comparison on {aware_shot}: {aware_rule}.")
+    print(aware_shot, "-", aware_rule)
+    if worst["min_clearance_m"] >= options.clearance_m:
+        # then the clearance rows are inactive and the two plans should nearly coincide
+        out.note(f"Every scene-free ours plan here already keeps clearance_m = {options.clearance_m:g} m, so the "
+                 "scene-aware plan is expected to differ little (only through the occlusion term).")
+    free = plans[(plans["shot_id"] == aware_shot) & (plans["method"] == "ours")].iloc[0]
+    aware_scene = scenes[free["scene"]]
+    try:
+        aware = plan(free["trajectory"].shot, "ours", options, scene=aware_scene)
+    except (PlanningError, ShotError) as exc:
+        aware = None
+        out.note(f"The scene-aware ours plan of {aware_shot} failed: {exc}")
+        print("scene-aware plan failed:", exc)
+
+# %%
+if aware_shot is not None and aware is not None:
+    pair = {"ours, scene-free": free["trajectory"], "ours, scene-aware": aware}
+    compare = pd.DataFrame([
+        {"plan": name, **{k: plan_summary(t, SCENE_FPS, scene=aware_scene)[k] for k in
+                          ("min_clearance_m", "occluded_share", "visible_unoccluded_share", "framing_median_deg", "solve_time_s")}}
+        for name, t in pair.items()])
+    out.table(compare, "scene-aware-comparison", f"Scene-free vs scene-aware ours on {aware_shot}",
+              caption=f"{aware_rule}; measured at {SCENE_FPS:g} fps; solve times differ between runs "
+                      "(the scene-aware one includes its ang initial guess and any re-solve).")
+    labelled = [t.replace(method=name) for name, t in pair.items()]
+    aware_map = render.top_down_map(aware_scene, labelled, width_px=300 if SMALL else 700)
+    out.figure(aware_map, "scene-aware-paths", f"Scene-free vs scene-aware ours from above ({aware_shot})",
+               caption=f"Shot {aware_shot}: {aware_rule}.")
+    aware_strip = render.frame_strip(aware_scene, labelled, **STRIP)
+    out.figure(aware_strip, "scene-aware-frames", f"Frames of the scene-free and scene-aware ours plans ({aware_shot})")
+    display(compare, aware_map, aware_strip)
