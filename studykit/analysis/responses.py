@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 
 from studykit._atomic import atomic_path
+from studykit._response_columns import RESPONSE_COLUMNS
 from studykit.errors import AnalysisError, StudykitWarning
 
 __all__ = [
@@ -30,21 +31,7 @@ __all__ = [
     "write_responses",
 ]
 
-COLUMNS: tuple[str, ...] = (
-    "participant",
-    "questionnaire",
-    "item",
-    "shot_id",
-    "left_method",
-    "right_method",
-    "answer",
-    "started_at",
-    "answered_at",
-    "age",
-    "gender",
-    "experience",
-    "placement_seed",
-)
+COLUMNS: tuple[str, ...] = RESPONSE_COLUMNS
 QUESTIONNAIRES: tuple[str, ...] = ("INTENT", "AESTHETICS")
 METHODS: tuple[str, ...] = ("ours", "ours-cf", "ang", "lookat")
 EXPERIENCE_LEVELS: tuple[str, ...] = ("professional", "hobby", "none")

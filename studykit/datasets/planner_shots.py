@@ -42,19 +42,18 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 
 from .. import geometry
-from .._atomic import atomic_write_text
-from ..errors import FormatError, PlanningError
-from ..shot import Keyframe, Shot, Target
+from ..errors import PlanningError
 from ..framing import composition
-from ..planner import terms
 from ..framing.reference import angle_spline, chord_knots, path_spline, target_spline
+from ..planner import terms
+from ..shot import Keyframe, Shot, Target
+from ._shot_files import load_shots, write_shots
 
 __all__ = ["KINDS", "CylinderScene", "scene_of", "generate", "write", "load", "default_directory", "main"]
 
@@ -325,39 +324,15 @@ def default_directory() -> Path:
     return Path(__file__).resolve().parents[2] / "data" / "benchmarks"
 
 
-def _atomic_write(path: Path, text: str) -> None:
-    atomic_write_text(path, text)
-
-
 def write(shots: list[Shot], directory: Path | str) -> list[Path]:
     """Write each shot as ``<shot_id>.json`` (atomic); returns the paths."""
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for shot in shots:
-        path = directory / f"{shot.shot_id}.json"
-        _atomic_write(path, json.dumps(shot.to_dict(), indent=1) + "\n")
-        paths.append(path)
-    return paths
+    return write_shots(shots, directory)
 
 
 def load(directory: Path | str | None = None) -> list[Shot]:
     """All benchmark shots in ``directory`` (default :func:`default_directory`), by name."""
     directory = Path(directory) if directory is not None else default_directory()
-    paths = sorted(directory.glob("*.json"))
-    if not paths:
-        raise FormatError(f"{directory}: no benchmark shots (*.json); run python -m studykit.datasets.planner_shots")
-    shots = []
-    for p in paths:
-        try:
-            data = json.loads(p.read_text())
-        except json.JSONDecodeError as exc:
-            raise FormatError(f"{p}: line {exc.lineno}: not valid JSON ({exc.msg})") from None
-        try:
-            shots.append(Shot.from_dict(data))
-        except ValueError as exc:
-            raise FormatError(f"{p}: {exc}") from None
-    return shots
+    return load_shots(directory, "*.json", "studykit.datasets.planner_shots")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -27,18 +27,17 @@ Run ``python -m studykit.datasets.scene_shots --out data/benchmarks-scene`` to r
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
 
-from .._atomic import atomic_write_text
-from ..errors import FormatError, StudykitError
+from ..errors import StudykitError
 from ..geometry import yaw_pitch_from_direction
 from ..metrics.scene import keyframe_occlusion
 from ..scene import distance as sd
 from ..scene import example
 from ..shot import Keyframe, Shot
+from ._shot_files import load_shots, write_shots
 
 __all__ = ["KINDS", "SCENES", "DEFAULT_SEED", "generate", "write", "load", "default_directory", "main"]
 
@@ -151,29 +150,13 @@ def generate(n: int = 12, seed: int = DEFAULT_SEED) -> list[Shot]:
 
 def write(shots: list[Shot], directory: Path | str) -> list[Path]:
     """Each shot as ``<shot_id>.json`` (atomic); returns the paths."""
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
-    out = []
-    for shot in shots:
-        path = directory / f"{shot.shot_id}.json"
-        atomic_write_text(path, json.dumps(shot.to_dict(), indent=1) + "\n")
-        out.append(path)
-    return out
+    return write_shots(shots, directory)
 
 
 def load(directory: Path | str | None = None) -> list[Shot]:
     """The shots of ``directory`` (default ``data/benchmarks-scene``), sorted by file name."""
     directory = Path(directory) if directory is not None else default_directory()
-    paths = sorted(directory.glob("scene-*.json"))
-    if not paths:
-        raise FormatError(f"{directory}: no scene benchmark shots (scene-*.json); run python -m studykit.datasets.scene_shots")
-    shots = []
-    for p in paths:
-        try:
-            shots.append(Shot.from_dict(json.loads(p.read_text(encoding="utf-8"))))
-        except json.JSONDecodeError as exc:
-            raise FormatError(f"{p}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
-    return shots
+    return load_shots(directory, "scene-*.json", "studykit.datasets.scene_shots")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -15,31 +15,17 @@ import os
 from pathlib import Path
 
 from studykit._atomic import atomic_path
+from studykit._response_columns import RESPONSE_COLUMNS
 from studykit.errors import SurveyError
 
 from .storage import export_rows
 
 __all__ = ["EXPORT_COLUMNS", "responses_csv", "export_responses"]
 
-#: The long-format columns the analysis reads. :mod:`studykit.analysis.responses` owns this
-#: contract (``COLUMNS`` there); it is spelled out here rather than imported because that
-#: import loads pandas and SciPy, which made every survey server start take seconds. A test
-#: (``tests/study/test_export_contract.py``) fails the moment the two differ.
-EXPORT_COLUMNS: tuple[str, ...] = (
-    "participant",
-    "questionnaire",
-    "item",
-    "shot_id",
-    "left_method",
-    "right_method",
-    "answer",
-    "started_at",
-    "answered_at",
-    "age",
-    "gender",
-    "experience",
-    "placement_seed",
-)
+#: The long-format columns the analysis reads: the contract lives in the standard-library-only
+#: :mod:`studykit._response_columns`, which both sides import (importing it from the analysis
+#: would load pandas and SciPy, which made every survey server start take seconds).
+EXPORT_COLUMNS: tuple[str, ...] = RESPONSE_COLUMNS
 
 
 def responses_csv(db_path: str | os.PathLike[str]) -> tuple[str, int]:

@@ -21,7 +21,7 @@ PACKAGE = ROOT / "studykit"
 DOC = ROOT / "docs" / "architecture.md"
 
 #: Modules every floor may use (standard-library-only helpers).
-BASE = {"errors", "_atomic"}
+BASE = {"errors", "_atomic", "_response_columns"}
 #: The floor of the package that stands apart (``analysis``): it may import only BASE, and
 #: any floor may import it.
 APART = -2

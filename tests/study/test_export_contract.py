@@ -1,5 +1,5 @@
-"""The export's columns are the analysis' response contract (spelled out in the study so
-that the survey server does not import pandas; this test keeps the two identical)."""
+"""The export's columns are the analysis' response contract (both import them from the
+standard-library-only studykit._response_columns; the survey schema document lists the same)."""
 
 from __future__ import annotations
 
