@@ -170,7 +170,12 @@ class BuiltProblem:
 
         stage_exprs, self.stage_layout = self.table.stage_rows(st, midpoints)
         self.path_rows = sum(n for _, n in self.stage_layout)
-        h = ca.Function("h", [Xs_, Us_, P], [ca.vertcat(*stage_exprs) if stage_exprs else ca.SX(0, 1)], {"cse": True})
+        # Common subexpressions (framing and visibility share the view-frame target) make the
+        # scene-free stage functions ~20 % cheaper; with an extension's terms (the scene's
+        # distance-field samples along the line of sight) finding them took minutes to build
+        # for no measured gain, so they are left to the solver as written.
+        cse = {"cse": not spec.key}
+        h = ca.Function("h", [Xs_, Us_, P], [ca.vertcat(*stage_exprs) if stage_exprs else ca.SX(0, 1)], cse)
         st_term = stage(Xs_, None)
         term_exprs, self.terminal_layout = self.table.terminal_rows(st_term)
         hN = ca.Function("hN", [Xs_, P], [ca.vertcat(*term_exprs) if term_exprs else ca.SX(0, 1)])
@@ -178,8 +183,8 @@ class BuiltProblem:
         self.dense_fn = ca.Function("dense", [Xs_, P], [ca.vertcat(*dense_exprs) if dense_exprs else ca.SX(0, 1)])
         # common subexpressions (the target in the view frame that framing and visibility
         # both read, the position error of contour and lag) are computed once per stage
-        L_stage = ca.Function("L", [Xs_, Us_, P], [stage_cost], {"cse": True})
-        L_term = ca.Function("LN", [Xs_, P], [terminal_cost], {"cse": True})
+        L_stage = ca.Function("L", [Xs_, Us_, P], [stage_cost], cse)
+        L_term = ca.Function("LN", [Xs_, P], [terminal_cost], cse)
         self.terms_fn = ca.Function("terms", [Xs_, Us_, P], [ca.vertcat(*values) if values else ca.SX(0, 1)])
         self.terminal_mask = terminal_mask
 
