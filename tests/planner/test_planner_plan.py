@@ -78,8 +78,8 @@ def test_built_problem_is_reused_across_shots_and_weights(two_target_shot, bench
     n = build_count()
     plan(other, "lookat", options, ray_cast=scene_of(other).ray_cast)
     assert build_count() == n
-    # a new horizon is a new problem
-    plan(other, "ang", options.replace(N=20))
+    # a new horizon is a new problem (an N no other test plans with: the cache lives per process)
+    plan(other, "ang", options.replace(N=options.N + 7))
     assert build_count() == n + 1
 
 
