@@ -187,5 +187,5 @@ def test_analysis_imports_no_heavy_libraries(tmp_path):
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, timeout=120)
-    assert out.stdout.strip() == "[] ['studykit', 'studykit._atomic', 'studykit.errors']"
+    assert out.stdout.strip() == "[] ['studykit', 'studykit._atomic', 'studykit._response_columns', 'studykit.errors']"
     assert (tmp_path / "results.csv").is_file()

@@ -45,6 +45,7 @@ def test_serial_matches_direct_plan(shots, options, serial):
     assert list(serial) == [f"{s.shot_id}/{m}" for s in shots for m in METHODS]
 
 
+@pytest.mark.slow  # spawns two workers that import the planner (13 s); the Dask test checks the same in process
 def test_process_pool_gives_identical_plans(shots, options, serial):
     pooled = batch.plan_all(shots, METHODS, options, executor=None, max_workers=2, cache=False, progress=False)
     _same(serial, pooled.values())

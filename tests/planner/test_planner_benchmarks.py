@@ -50,7 +50,7 @@ def test_load_reports_the_bad_file(tmp_path):
     with pytest.raises(FormatError, match="no benchmark shots"):
         benchmarks.load(tmp_path)
     (tmp_path / "bad.json").write_text('{"keyframes": [\n  oops\n]}')
-    with pytest.raises(FormatError, match=r"bad.json: line 2"):
+    with pytest.raises(FormatError, match=r"bad.json: not valid JSON \(line 2"):
         benchmarks.load(tmp_path)
 
 
