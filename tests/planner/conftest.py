@@ -1,29 +1,13 @@
-"""Fixtures of the planner tests: small shots and N = 30 options."""
-
-import math
+"""Fixtures of the planner tests: N = 30 options and the benchmark shots (the two-target shot is in tests/conftest.py)."""
 
 import pytest
 
-from studykit import Keyframe, Shot, Target
 from studykit.planner import PlannerOptions
 
 
 @pytest.fixture(scope="session")
 def options():
     return PlannerOptions(N=30)
-
-
-@pytest.fixture(scope="session")
-def two_target_shot():
-    """Three keyframes, two targets, off-rule framing (targets off the thirds points)."""
-    a = Target(center=[60.0, 8.0, 10.0], radius=5.0, height=16.0, name="A")
-    b = Target(center=[130.0, 10.0, -30.0], radius=6.0, height=20.0, name="B")
-    kfs = (
-        Keyframe(position=[0.0, 25.0, 0.0], yaw=math.radians(5), pitch=math.radians(-12), target=a),
-        Keyframe(position=[60.0, 30.0, 60.0], yaw=math.radians(-95), pitch=math.radians(-20), target=a),
-        Keyframe(position=[120.0, 30.0, 40.0], yaw=math.radians(-100), pitch=math.radians(-18), target=b),
-    )
-    return Shot(keyframes=kfs, shot_id="two-targets")
 
 
 @pytest.fixture(scope="session")

@@ -1,4 +1,4 @@
-"""Fixtures of the framing tests: a small shot with two targets."""
+"""Fixtures shared by more than one area's tests."""
 
 import math
 
