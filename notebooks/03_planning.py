@@ -202,6 +202,11 @@ if aware_shot is not None and aware is not None:
     aware_map = render.top_down_map(aware_scene, labelled, width_px=300 if SMALL else 700)
     out.figure(aware_map, "scene-aware-paths", f"Scene-free vs scene-aware ours from above ({aware_shot})",
                caption=f"Shot {aware_shot}: {aware_rule}.")
+    # from above a climb over a roof looks like no detour at all: the profile over time shows it
+    aware_profile = figures.scene_profile_figure(dict(zip(pair, labelled)), aware_scene, options.clearance_m, fps=SCENE_FPS)
+    out.figure(aware_profile, "scene-aware-profile", f"Clearance, height and target occlusion over time ({aware_shot})",
+               caption="Exact distances to the scene mesh and the occlusion metric, per plan; dotted: "
+                       f"clearance_m = {options.clearance_m:g} m and the occlusion threshold.")
     aware_strip = render.frame_strip(aware_scene, labelled, **STRIP)
     out.figure(aware_strip, "scene-aware-frames", f"Frames of the scene-free and scene-aware ours plans ({aware_shot})")
-    display(compare, aware_map, aware_strip)
+    display(compare, aware_map, aware_profile, aware_strip)

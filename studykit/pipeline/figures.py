@@ -2,7 +2,8 @@
 multiples (one shot per panel), the paper's Fig. 6 middle row
 (target screen position over time per method, with the desired position), the feasibility
 plot (speed, acceleration, yaw rate and gimbal pitch over time against the vehicle limits),
-the identification picture (point cloud, clusters and fitted cylinders) and the camera path
+the scene profile (clearance, height above the ground and the target's hidden share over
+time, which a map from above cannot show), the identification picture (point cloud, clusters and fitted cylinders) and the camera path
 of an imported tour.
 
 Every function returns a :class:`matplotlib.figure.Figure` built without pyplot (Agg-safe,
@@ -27,6 +28,7 @@ __all__ = [
     "keyframe_maps_figure",
     "screen_position_figure",
     "feasibility_figure",
+    "scene_profile_figure",
     "identification_figure",
     "camera_path_figure",
     "keyframe_images_figure",
@@ -147,6 +149,46 @@ def feasibility_figure(trajectories, limits: VehicleLimits | None = None, *, sam
     axes[0].plot([], [], **red, label="vehicle limit")
     axes[0].legend(loc="lower left", bbox_to_anchor=(0.0, 1.02), fontsize=7, ncol=5, frameon=False)
     fig.suptitle(title or "Feasibility: planned motion against the vehicle limits (red)", fontsize=10, y=1.01)
+    fig.tight_layout()
+    return fig
+
+
+def scene_profile_figure(trajectories, scene, clearance_m: float, *, fps: float = 10.0, title: str | None = None):
+    """Per trajectory over time: the camera's clearance to ``scene`` (m, exact distances; the
+    planner's ``clearance_m`` dotted), its height above the ground below it (m), and the share
+    of the target hidden by another object (the occlusion metric's threshold dotted) — the
+    side view of a detour that a top-down map flattens (a climb over a roof looks like no
+    change at all from above)."""
+    from ..metrics import scene as scene_metrics
+
+    trajs = _as_dict(trajectories)
+    fig = _figure(figsize=(7.5, 5.4), dpi=110)
+    axes = fig.subplots(3, 1, sharex=True)
+    for method, traj in trajs.items():
+        colour = method_colour(method, len(axes[0].lines))
+        cl = scene_metrics.clearance(traj, scene, fps)
+        t = cl.t - cl.t[0]
+        axes[0].plot(t, cl.distance_m, color=colour, lw=1.2, label=method)
+        axes[0].plot([cl.time_s - cl.t[0]], [cl.min_m], "o", color=colour, ms=4)
+        pos = traj.resample(fps).position
+        ground = np.asarray(scene.ground_height(pos[:, 0], pos[:, 2]), float)
+        axes[1].plot(t, pos[:, 1] - np.where(np.isfinite(ground), ground, 0.0), color=colour, lw=1.2)
+        if traj.shot is not None and traj.shot.has_targets:
+            occ = scene_metrics.occlusion(traj, scene, fps)
+            axes[2].plot(occ.t - occ.t[0], occ.hidden_fraction, color=colour, lw=1.2)
+    dotted = dict(color="#b00", lw=1, ls=":")
+    axes[0].axhline(clearance_m, **dotted)
+    axes[0].axhline(0.0, color="k", lw=0.8)
+    axes[2].axhline(scene_metrics.OCCLUDED_THRESHOLD, **dotted)
+    axes[2].set_ylim(-0.02, 1.02)
+    labels = ("clearance to the scene (m)", "height above ground (m)", "target hidden (share)")
+    for ax, label in zip(axes, labels):
+        ax.set_ylabel(label, fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("time (s)")
+    axes[0].plot([], [], **dotted, label=f"clearance_m = {clearance_m:g} m / occluded above {scene_metrics.OCCLUDED_THRESHOLD:g}")
+    axes[0].legend(loc="lower left", bbox_to_anchor=(0.0, 1.02), fontsize=7, ncol=3, frameon=False)
+    fig.suptitle(title or "The plans against the scene, over time", fontsize=10, y=1.01)
     fig.tight_layout()
     return fig
 

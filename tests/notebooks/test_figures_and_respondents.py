@@ -61,3 +61,24 @@ def test_same_seed_same_answers_although_tokens_differ(tmp_path):
     ta, tb = (set(pd.read_csv(r.export)["participant"]) for r in (a, b))
     assert not ta & tb  # the app issued new tokens
     pd.testing.assert_frame_equal(ra, rb)
+
+
+def test_scene_profile_figure_draws_what_the_scene_metrics_measure():
+    # the clearance curve is metrics.scene.clearance itself (exact open3d distances), so its
+    # minimum is the plotted marker; a trajectory without targets gets no occlusion line
+    from studykit import scene as scene_mod
+    from studykit.metrics import scene as ms
+    from studykit.shot import Keyframe, Shot
+
+    sc = scene_mod.example(scene_mod.available_examples()[0])
+    shot = Shot((Keyframe(position=np.array([-30.0, 40.0, -30.0]), yaw=0.0, pitch=-0.3), Keyframe(position=np.array([30.0, 40.0, 30.0]), yaw=0.0, pitch=-0.3)),
+                shot_id="profile")
+    traj = planner.plan(shot, "ang", planner.PlannerOptions(N=20))
+    fig = figures.scene_profile_figure({"ang": traj}, sc, clearance_m=4.0, fps=5.0)
+    clearance_ax, height_ax, hidden_ax = fig.axes
+    curve = clearance_ax.lines[0]
+    expected = ms.clearance(traj, sc, 5.0)
+    np.testing.assert_allclose(curve.get_ydata(), expected.distance_m)
+    assert clearance_ax.lines[1].get_ydata()[0] == pytest.approx(expected.min_m)
+    assert {4.0, 0.0} <= {ln.get_ydata()[0] for ln in clearance_ax.lines if len(ln.get_ydata()) == 2}
+    assert len(height_ax.lines) == 1 and not any(len(ln.get_ydata()) > 2 for ln in hidden_ax.lines)
