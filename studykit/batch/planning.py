@@ -64,14 +64,15 @@ def plan_job(shot, method: str, options=None, scene: str | None = None, name: st
     )
 
 
-def plan_jobs(shots: Iterable, methods: Sequence[str], options=None, scene: str | None = None) -> list[Job]:
+def plan_jobs(shots: Iterable, methods: Sequence[str], options=None, scene: str | None = None, scene_aware: bool = False) -> list[Job]:
     """One :func:`plan_job` per (shot, method), shots outer, methods inner. ``scene`` may be a
-    single reference or ``None`` to use each shot's own ``shot.scene``."""
+    single reference or ``None`` to use each shot's own ``shot.scene``; ``scene_aware`` plans
+    in that scene (shots without one are planned scene-free)."""
     jobs = []
     for shot in shots:
         ref = scene if scene is not None else (shot.scene if shot.scene not in (None, "", "none") else None)
         for method in methods:
-            jobs.append(plan_job(shot, method, options, ref))
+            jobs.append(plan_job(shot, method, options, ref, scene_aware=scene_aware))
     return jobs
 
 
@@ -86,13 +87,15 @@ def plan_all(
     max_workers: int | None = None,
     progress: bool = True,
     errors: str = "raise",
+    scene_aware: bool = False,
 ) -> BatchResult:
     """Plan every shot with every method through :func:`run`; values are ``Trajectory`` objects
-    keyed ``"<shot_id>/<method>"``. Shot ids must be unique."""
+    keyed ``"<shot_id>/<method>"``. Shot ids must be unique. ``scene_aware``: plan in each
+    shot's scene (clearance, routed reference, occlusion; :mod:`studykit.planner.scene_terms`)."""
     shots = list(shots)
     ids = [s.shot_id for s in shots]
     dupes = sorted({i for i in ids if ids.count(i) > 1})
     if dupes:
         raise BatchError(f"plan_all: shot ids must be unique; repeated: {dupes}")
-    jobs = plan_jobs(shots, methods, options, scene)
+    jobs = plan_jobs(shots, methods, options, scene, scene_aware=scene_aware)
     return run(jobs, executor, cache=cache, max_workers=max_workers, progress=progress, desc="planning", errors=errors)

@@ -95,3 +95,12 @@ def test_plan_job_rejects_bad_input(shots):
         batch.plan_job(shots[0], "lookat", scene="no-such-city")
     with pytest.raises(BatchError, match="shot ids must be unique"):
         batch.plan_all([shots[0], shots[0]], ["ang"], cache=False)
+
+
+def test_plan_jobs_scene_aware_reaches_the_job_and_its_cache_key(shots, options):
+    free = batch.plan_jobs(shots[:1], ["ang"], options)
+    aware = batch.plan_jobs(shots[:1], ["ang"], options, scene_aware=True)
+    assert free[0].kwargs["scene"] == aware[0].kwargs["scene"] == shots[0].scene
+    assert (free[0].kwargs["scene_aware"], aware[0].kwargs["scene_aware"]) == (False, True)
+    # a scene-aware plan is another plan: it must not be served from a scene-free cache entry
+    assert free[0].key != aware[0].key
