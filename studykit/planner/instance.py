@@ -9,6 +9,9 @@ Extensions (e.g. a scene's clearance and occlusion terms) plug in here: an objec
 * ``terms()`` — extra :class:`~studykit.planner.costs.CostTerm` s (weights from the term);
 * ``params()`` — ``(name, size)`` parameter blocks its rows and terms read with
   ``stage.param(name)``, and ``param_values(instance) -> {name: values}``;
+* ``stage_params()`` — ``(name, size)`` blocks with one value per stage (read the same way;
+  stage ``k`` reads row ``k``), and ``stage_param_values(instance) -> {name: (N+1, size)}``
+  (e.g. a safe corridor linearised around a guess; see :mod:`.problem`);
 
 (:class:`Extension` is a base class with empty defaults). Via-points of the reference path
 (``via={segment: points (n, 3)}``) go to :func:`studykit.framing.reference.route`.
@@ -50,6 +53,12 @@ class Extension:
         return ()
 
     def param_values(self, instance: "ProblemInstance") -> dict[str, np.ndarray]:
+        return {}
+
+    def stage_params(self) -> Sequence[tuple[str, int]]:
+        return ()
+
+    def stage_param_values(self, instance: "ProblemInstance") -> dict[str, np.ndarray]:
         return {}
 
 
@@ -124,6 +133,7 @@ class ProblemInstance:
         ext_rows = [r for e in self.extensions for r in e.rows()]
         ext_terms = [t for e in self.extensions for t in e.terms()]
         ext_params = [p for e in self.extensions for p in e.params()]
+        ext_stage = [p for e in self.extensions for p in e.stage_params()]
         return ProblemSpec(
             structure=m.problem_structure,
             channels=("rx", "ry", "rz") + tuple(m.channels),
@@ -131,6 +141,7 @@ class ProblemInstance:
             rows=rows.base_rows() + tuple(ext_rows),
             params=tuple((str(n), int(k)) for n, k in ext_params),
             key=tuple(e.key for e in self.extensions),
+            stage_params=tuple((str(n), int(k)) for n, k in ext_stage),
         )
 
     @cached_property
@@ -158,9 +169,11 @@ class ProblemInstance:
     @cached_property
     def params(self) -> np.ndarray:
         blocks: dict[str, np.ndarray] = {}
+        stage_blocks: dict[str, np.ndarray] = {}
         for e in self.extensions:
             blocks.update(e.param_values(self))
-        return self.spec.pack(self.capacity, self.reference, self.weights(), self.normals, blocks)
+            stage_blocks.update(e.stage_param_values(self))
+        return self.spec.pack(self.capacity, self.reference, self.weights(), self.normals, blocks, stage_blocks, self.options.N)
 
     def bound_context(self, margin: float | None = None) -> rows.BoundContext:
         m = self.options.limit_margin if margin is None else margin
@@ -206,7 +219,10 @@ class ProblemInstance:
         inputs = np.zeros((traj.n_stages, NU))
         inputs[:, U.snap] = traj.inputs
         inputs[:, U.progress_acceleration] = traj.progress_input
-        values = prob.dense_values(Xd, self.params)
+        # each sample reads the per-stage parameters of the stage it lies in: dense_samples
+        # gives n per stage in order, then the end (the terminal stage N)
+        stage = np.arange(len(times)) // n
+        values = prob.dense_values(Xd, self.params, stage)
         return prob.table.dense_violations(self.bound_context(0.0), times, Xd, inputs, traj.t[:-1], values, prob.dense_layout)
 
     def require_within_limits(self, traj, remedy: str | None = None, dense: dict | None = None) -> dict:

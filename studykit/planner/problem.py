@@ -13,6 +13,16 @@ weights, the safe-frame normals, an extension's data — is the parameter vector
 carry the limits, the initial state and the terminal conditions. So a new shot, new weights or
 new limits never rebuild the problem.
 
+Per-stage parameters: a spec may also declare ``stage_params`` — blocks ``(name, size)`` that
+take one value per stage (e.g. the half-planes of a stage's safe corridor, linearised around a
+guess). Their stage-``k`` values ``Q_k`` are a further input of the stage functions
+(``L(X_k, U_k, P, Q_k)``, ``h(X_k, U_k, P, Q_k)``, ``hN(X_N, P, Q_N)``, read with
+``stage.param(name)`` like a global block) and the NLP's parameter vector is::
+
+    p = [P, Q_0, Q_1, …, Q_N]
+
+A spec without them builds exactly the functions and NLP it built before (no ``Q`` input).
+
 A :class:`ProblemSpec` says what to build: the reference channels, cost terms, rows and
 parameter blocks, plus a ``key`` that identifies that structure (the method's structure name
 and any extension's shape data); :func:`get_problem` caches by the spec's key, the horizon,
@@ -74,12 +84,22 @@ class ProblemSpec:
     rows: tuple[PathRow, ...]
     params: tuple[tuple[str, int], ...] = ()
     key: tuple = ()
+    stage_params: tuple[tuple[str, int], ...] = ()
 
     def __post_init__(self) -> None:
         names = [t.name for t in self.terms]
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
             raise PlanningError(f"cost terms must have distinct names; {dup} appear more than once")
+        blocks = [n for n, _ in self.params] + [n for n, _ in self.stage_params]
+        dup = sorted({n for n in blocks if blocks.count(n) > 1})
+        if dup:
+            raise PlanningError(f"parameter blocks (params and stage_params) must have distinct names; {dup} appear more than once")
+
+    @property
+    def n_stage_params(self) -> int:
+        """Size of one stage's block ``Q_k`` (0 without stage parameters)."""
+        return sum(int(n) for _, n in self.stage_params)
 
     @property
     def weight_names(self) -> tuple[str, ...]:
@@ -89,8 +109,10 @@ class ProblemSpec:
         S = capacity - 1
         return S + 4 * S * len(self.channels) + len(self.weight_names) + N_NORMALS + sum(n for _, n in self.params)
 
-    def pack(self, capacity: int, ref: PiecewiseCubic, weights: dict[str, float], normals: np.ndarray, blocks: dict | None = None) -> np.ndarray:
-        """The parameter vector ``P`` for one shot."""
+    def pack(self, capacity: int, ref: PiecewiseCubic, weights: dict[str, float], normals: np.ndarray, blocks: dict | None = None,
+             stage_blocks: dict | None = None, N: int | None = None) -> np.ndarray:
+        """The parameter vector for one shot: ``P``, then (with ``stage_params``) ``Q_0..Q_N``
+        from ``stage_blocks`` {name: (N+1, size)} (``N`` the horizon)."""
         if ref.n_channels != len(self.channels):
             raise PlanningError(f"internal: {self.structure!r} needs {len(self.channels)} reference channels, got {ref.n_channels}")
         blocks = blocks or {}
@@ -105,7 +127,26 @@ class ProblemSpec:
             if v.shape != (size,):
                 raise PlanningError(f"parameter block {name!r} must hold {size} values, got {v.size}")
             extra.append(v)
-        return np.concatenate([starts, coeffs.ravel(order="C"), w, np.asarray(normals, float).ravel(order="C"), *extra])
+        out = np.concatenate([starts, coeffs.ravel(order="C"), w, np.asarray(normals, float).ravel(order="C"), *extra])
+        if not self.stage_params:
+            return out
+        return np.concatenate([out, self.pack_stages(stage_blocks, N).ravel(order="C")])
+
+    def pack_stages(self, stage_blocks: dict | None, N: int | None) -> np.ndarray:
+        """``Q`` (N+1, n_stage_params): the per-stage blocks side by side, stage by stage."""
+        stage_blocks = stage_blocks or {}
+        if N is None:
+            raise PlanningError("internal: the horizon N is needed to pack per-stage parameters")
+        missing = sorted({n for n, _ in self.stage_params} - set(stage_blocks))
+        if missing:
+            raise PlanningError(f"internal: per-stage parameter block(s) {missing} were not given values")
+        cols = []
+        for name, size in self.stage_params:
+            v = np.asarray(stage_blocks[name], float)
+            if v.shape != (N + 1, size):
+                raise PlanningError(f"per-stage parameter block {name!r} must be ({N + 1}, {size}) (one row per stage 0..N), got {v.shape}")
+            cols.append(v)
+        return np.hstack(cols) if cols else np.zeros((N + 1, 0))
 
 
 class BuiltProblem:
@@ -120,13 +161,19 @@ class BuiltProblem:
         self.warm_opts = warm_opts
         self.warm_solver = None
         self.table = RowTable(spec.rows)
-        self.n_p = spec.n_params(capacity)
+        self.n_global = spec.n_params(capacity)
+        self.n_q = spec.n_stage_params
+        self.n_p = self.n_global + (N + 1) * self.n_q
         C = len(spec.channels)
         S = capacity - 1
 
         Xs_ = ca.SX.sym("X", NX)
         Us_ = ca.SX.sym("U", NU)
-        P = ca.SX.sym("P", self.n_p)
+        P = ca.SX.sym("P", self.n_global)
+        Q = ca.SX.sym("Q", self.n_q)
+        # the stage functions take Q_k only when the spec has per-stage blocks: a scene-free
+        # problem builds exactly the functions it always built
+        q_in = [Q] if self.n_q else []
         starts = P[0:S]
         coeffs = P[S : S + 4 * S * C]
         off = S + 4 * S * C
@@ -140,6 +187,10 @@ class BuiltProblem:
         blocks = {}
         for name, size in spec.params:
             blocks[name] = P[off : off + size]
+            off += size
+        off = 0
+        for name, size in spec.stage_params:
+            blocks[name] = Q[off : off + size]
             off += size
 
         def stage(x, u):
@@ -175,18 +226,24 @@ class BuiltProblem:
         # distance-field samples along the line of sight) finding them took minutes to build
         # for no measured gain, so they are left to the solver as written.
         cse = {"cse": not spec.key}
-        h = ca.Function("h", [Xs_, Us_, P], [ca.vertcat(*stage_exprs) if stage_exprs else ca.SX(0, 1)], cse)
+        h = ca.Function("h", [Xs_, Us_, P, *q_in], [ca.vertcat(*stage_exprs) if stage_exprs else ca.SX(0, 1)], cse)
         st_term = stage(Xs_, None)
         term_exprs, self.terminal_layout = self.table.terminal_rows(st_term)
-        hN = ca.Function("hN", [Xs_, P], [ca.vertcat(*term_exprs) if term_exprs else ca.SX(0, 1)])
+        hN = ca.Function("hN", [Xs_, P, *q_in], [ca.vertcat(*term_exprs) if term_exprs else ca.SX(0, 1)])
         dense_exprs, self.dense_layout = self.table.dense_rows(st_term)
-        self.dense_fn = ca.Function("dense", [Xs_, P], [ca.vertcat(*dense_exprs) if dense_exprs else ca.SX(0, 1)])
+        self.dense_fn = ca.Function("dense", [Xs_, P, *q_in], [ca.vertcat(*dense_exprs) if dense_exprs else ca.SX(0, 1)])
         # common subexpressions (the target in the view frame that framing and visibility
         # both read, the position error of contour and lag) are computed once per stage
-        L_stage = ca.Function("L", [Xs_, Us_, P], [stage_cost], cse)
-        L_term = ca.Function("LN", [Xs_, P], [terminal_cost], cse)
-        self.terms_fn = ca.Function("terms", [Xs_, Us_, P], [ca.vertcat(*values) if values else ca.SX(0, 1)])
+        L_stage = ca.Function("L", [Xs_, Us_, P, *q_in], [stage_cost], cse)
+        L_term = ca.Function("LN", [Xs_, P, *q_in], [terminal_cost], cse)
+        self.terms_fn = ca.Function("terms", [Xs_, Us_, P, *q_in], [ca.vertcat(*values) if values else ca.SX(0, 1)])
         self.terminal_mask = terminal_mask
+
+        Pall = ca.SX.sym("P", self.n_p) if self.n_q else P
+        Pg = Pall[: self.n_global] if self.n_q else P
+
+        def qk(k):  # Q_k as the list of extra stage-function arguments
+            return [Pall[self.n_global + k * self.n_q : self.n_global + (k + 1) * self.n_q]] if self.n_q else []
 
         Xk = [ca.SX.sym(f"X{k}", NX) for k in range(N + 1)]
         Uk = [ca.SX.sym(f"U{k}", NU) for k in range(N)]
@@ -194,16 +251,16 @@ class BuiltProblem:
         equality: list[bool] = []
         for k in range(N):
             wvars += [Xk[k], Uk[k]]
-            J = J + L_stage(Xk[k], Uk[k], P)
+            J = J + L_stage(Xk[k], Uk[k], Pg, *qk(k))
             g.append(Xk[k + 1] - F(Xk[k], Uk[k]))
             equality += [True] * NX
-            g.append(h(Xk[k], Uk[k], P))
+            g.append(h(Xk[k], Uk[k], Pg, *qk(k)))
             equality += [False] * self.path_rows
         wvars.append(Xk[N])
-        J = J + L_term(Xk[N], P)
-        g.append(hN(Xk[N], P))
+        J = J + L_term(Xk[N], Pg, *qk(N))
+        g.append(hN(Xk[N], Pg, *qk(N)))
         equality += [False] * sum(n for _, n in self.terminal_layout)
-        nlp = {"x": ca.vertcat(*wvars), "f": J, "g": ca.vertcat(*g), "p": P}
+        nlp = {"x": ca.vertcat(*wvars), "f": J, "g": ca.vertcat(*g), "p": Pall}
         self.nx_total = nlp["x"].shape[0]
         self.ng_total = nlp["g"].shape[0]
         self.equality = np.array(equality)
@@ -280,7 +337,9 @@ class BuiltProblem:
         """Weighted cost terms summed over the stages (the last stage without input), by
         report group (``position``, ``jerk``, ``end_time``, ``progress``, ``orientation``, …)."""
         Ufull = np.vstack([Uv, np.zeros((1, NU))])
-        vals = np.asarray(self.terms_fn.map(self.N + 1)(Xv.T, Ufull.T, p)).T  # (N+1, n_terms)
+        pg, q = self.split_params(p)
+        extra = [q.T] if self.n_q else []
+        vals = np.asarray(self.terms_fn.map(self.N + 1)(Xv.T, Ufull.T, pg, *extra)).T  # (N+1, n_terms)
         vals[-1, ~self.terminal_mask] = 0.0
         total = vals.sum(axis=0)
         out: dict[str, float] = {}
@@ -288,11 +347,28 @@ class BuiltProblem:
             out[term.report_as] = out.get(term.report_as, 0.0) + float(v)
         return out
 
-    def dense_values(self, Xd: np.ndarray, p: np.ndarray) -> np.ndarray:
-        """Values (M, n) of the dense expression rows at stage states ``Xd`` (M, NX)."""
+    def split_params(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The parameter vector -> (global part ``P`` (n_global,), ``Q`` (N+1, n_q))."""
+        p = np.asarray(p, float).ravel()
+        if p.shape != (self.n_p,):
+            raise PlanningError(f"internal: the parameter vector must hold {self.n_p} values, got {p.size}")
+        return p[: self.n_global], p[self.n_global :].reshape(self.N + 1, self.n_q)
+
+    def dense_values(self, Xd: np.ndarray, p: np.ndarray, stage: np.ndarray | None = None) -> np.ndarray:
+        """Values (M, n) of the dense expression rows at stage states ``Xd`` (M, NX);
+        ``stage`` (M,) the stage 0..N each sample belongs to (whose ``Q_k`` it reads; needed
+        with per-stage parameters)."""
         if not self.dense_layout:
             return np.zeros((len(Xd), 0))
-        return np.asarray(self.dense_fn.map(len(Xd))(Xd.T, p)).T
+        pg, q = self.split_params(p)
+        if not self.n_q:
+            return np.asarray(self.dense_fn.map(len(Xd))(Xd.T, pg)).T
+        if stage is None:
+            raise PlanningError("internal: dense_values needs each sample's stage with per-stage parameters")
+        k = np.clip(np.asarray(stage, int).ravel(), 0, self.N)
+        if k.shape != (len(Xd),):
+            raise PlanningError(f"internal: dense_values: {len(Xd)} samples but {k.size} stage indices")
+        return np.asarray(self.dense_fn.map(len(Xd))(Xd.T, pg, q[k].T)).T
 
 
 def _solver_options(solver: str, max_iter: int, tol: float, constr_viol_tol: float, mu_init: float, mu_strategy: str, linear_solver: str) -> dict:
