@@ -88,6 +88,8 @@ def plan(
         t0 = time.perf_counter()
         ang = plan(shot, "ang", options, ray_cast=ray_cast, scene=scene)
         ang_time = time.perf_counter() - t0
+        if scene is not None:  # the scene's corridors and sight planes around the plan that seeds the solve
+            inst = scene_terms.linearised_at(inst, ang)
         traj = _plan_checked(inst, ang, unframeable)
         if scene is not None:
             traj = scene_terms.ensure_clear(inst, traj, scene, lambda i, w: _plan_checked(i, w, unframeable))

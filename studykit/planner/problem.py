@@ -221,11 +221,11 @@ class BuiltProblem:
 
         stage_exprs, self.stage_layout = self.table.stage_rows(st, midpoints)
         self.path_rows = sum(n for _, n in self.stage_layout)
-        # Common subexpressions (framing and visibility share the view-frame target) make the
-        # scene-free stage functions ~20 % cheaper; with an extension's terms (the scene's
-        # distance-field samples along the line of sight) finding them took minutes to build
-        # for no measured gain, so they are left to the solver as written.
-        cse = {"cse": not spec.key}
+        # Common subexpressions (framing and visibility share the view-frame target, a
+        # corridor's rows the stage's control points) make the stage functions cheaper. (A
+        # distance grid baked into the problem once made finding them take minutes; the scene
+        # is now per-stage linear data, scene_terms.)
+        cse = {"cse": True}
         h = ca.Function("h", [Xs_, Us_, P, *q_in], [ca.vertcat(*stage_exprs) if stage_exprs else ca.SX(0, 1)], cse)
         st_term = stage(Xs_, None)
         term_exprs, self.terminal_layout = self.table.terminal_rows(st_term)

@@ -36,17 +36,20 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import model
 from ..errors import PlanningError
 from ..framing import reference
 from ..framing.route import check_keyframes, collision_free_via, push_out
 from ..framing.sampling import dense_samples
+from ..scene import corridor as sd_corridor
 from ..scene import distance as sd
 from ..shot import Shot, Trajectory
 from .costs import CostTerm
 from .instance import Extension
 from .rows import PathRow
 
-__all__ = ["SceneExtension", "prepare", "exact_clearance", "require_clear", "with_pad", "corridor_grid", "OCCLUSION_SCALE"]
+__all__ = ["SceneExtension", "prepare", "linearised_at", "occluded_stages", "exact_clearance", "require_clear", "ensure_clear",
+           "corridor_grid", "OCCLUSION_SCALE", "N_PLANES", "N_LINES", "SIGHT_SAMPLES"]
 
 #: Normalisation of the occlusion penalty (see the module docstring).
 OCCLUSION_SCALE = 0.05
@@ -54,9 +57,28 @@ OCCLUSION_SCALE = 0.05
 # the route search stay inside it.
 _GRID_MARGIN_M = 20.0
 # The grid spline's interpolation error near the clearance distance was ≤ 0.4 m at 2 m
-# spacing on the example scenes (p95 0.1 m): the NLP asks for this much more per m of spacing.
+# spacing on the example scenes (p95 0.1 m): the route search keeps this much more per m.
 _PAD_PER_SPACING = 0.25
-_SIGHT_SAMPLES = 4
+#: Half-planes of each stage's safe corridor.
+N_PLANES = 3
+#: Lines of sight per stage (centre, top, bottom, left and right rim) and samples on each.
+N_LINES = 5
+SIGHT_SAMPLES = 4
+# Points scanned per line of sight to place its samples (see _closest_fractions).
+_SIGHT_SCAN = 24
+# Surface samples every _SAMPLE_SPACING_M: a surface point is within spacing/√3 of one; a
+# plane covers the samples up to _COVER_M in front of it (sloping terrain: one plane); the
+# corridor planes sit _SAMPLE_PAD_M further out for both. Terrain is sampled this far around the grid.
+_SAMPLE_SPACING_M = 1.0
+_COVER_M = 0.4
+_SAMPLE_PAD_M = 1.0
+_TERRAIN_MARGIN_M = 60.0
+# Samples farther than this (m, beyond the clearance) from a stage's guessed segment make no plane.
+_CORRIDOR_REACH_M = 30.0
+# Re-solves after the exact checks, and the occlusion weight factor on occluded stages.
+_MAX_CLEARANCE_RESOLVES = 3
+_MAX_OCCLUSION_RESOLVES = 2
+_OCCLUSION_BOOST = 8.0
 # The occlusion term is left out when the reference path sees the target with no more than
 # this share hidden anywhere and its lines of sight stay this far (m) from the scene.
 _OCCLUDED_SHARE = 0.2
@@ -66,53 +88,169 @@ _EXACT_TOL_M = 0.02
 
 
 class SceneExtension(Extension):
-    """Rows and terms of one scene grid: ``clearance_m`` row (with ``pad_m`` in the NLP) and,
-    when ``occlusion``, the occlusion term on ``n_sight`` line-of-sight samples."""
+    """The scene as linear data per stage (see the module docstring): ``n_planes`` corridor
+    half-planes per stage for the clearance row, and with ``occlusion`` the tangent planes of
+    ``n_lines × n_sight`` line-of-sight samples per stage for the occlusion term.
 
-    def __init__(self, grid: "sd.DistanceGrid", clearance_m: float, pad_m: float, occlusion: bool, delta_m: float, n_sight: int = _SIGHT_SAMPLES):
-        self.grid = grid
+    The data are linearised around ``around = (positions (N+1, 3) m, θ (N+1,) m)`` — a
+    previous solution — or, without it, around the instance's cold guess (its reference path at
+    the guess's progress). ``boost`` (N+1,) multiplies the occlusion weight per stage (raised on
+    the stages an exact check found occluded). Only the shapes are in :attr:`key`: every shot
+    of a method reuses one build."""
+
+    def __init__(self, scene, samples, clearance_m: float, pad_m: float, occlusion: bool, delta_m: float, *,
+                 n_planes: int = N_PLANES, n_lines: int = N_LINES, n_sight: int = SIGHT_SAMPLES, around=None, boost=None):
+        self.scene, self.samples = scene, samples
         self.clearance_m = float(clearance_m)
         self.pad_m = float(pad_m)
         self.occlusion = bool(occlusion)
         self.delta_m = float(delta_m)
-        self.n_sight = int(n_sight)
-        self.key = ("scene", grid.digest, round(self.clearance_m, 6), round(self.pad_m, 6), self.occlusion, round(self.delta_m, 6), self.n_sight)
+        self.n_planes, self.n_lines, self.n_sight = int(n_planes), int(n_lines), int(n_sight)
+        self.around = around
+        self.boost = boost
+        self.key = ("scene-linear", self.n_planes, self.occlusion, self.n_lines, self.n_sight)
+
+    def replace(self, **changes) -> "SceneExtension":
+        kw = dict(n_planes=self.n_planes, n_lines=self.n_lines, n_sight=self.n_sight, around=self.around, boost=self.boost)
+        base = dict(scene=self.scene, samples=self.samples, clearance_m=self.clearance_m, pad_m=self.pad_m,
+                    occlusion=self.occlusion, delta_m=self.delta_m)
+        for k, v in changes.items():
+            (base if k in base else kw)[k] = v
+        return SceneExtension(**base, **kw)
+
+    # -- the declarations ---------------------------------------------------------------
+    def stage_params(self):
+        out = [("corridor", 4 * self.n_planes)]
+        if self.occlusion:
+            out += [("sight_planes", 4 * self.n_lines * self.n_sight), ("sight_fractions", self.n_lines * self.n_sight),
+                    ("target_size", 2), ("occlusion_boost", 1)]
+        return tuple(out)
+
+    def params(self):
+        return (("occlusion_delta", 1),) if self.occlusion else ()
+
+    def param_values(self, instance):
+        return {"occlusion_delta": np.array([self.delta_m])} if self.occlusion else {}
 
     def rows(self):
-        fn = self.grid.casadi()
-        c, pad = self.clearance_m, self.pad_m
+        M = self.n_planes
 
-        def lower(ctx):
-            # the NLP (margin > 0) keeps the pad; the check between stages (margin 0) does not
-            return c + (pad if ctx.margin > 0 else 0.0)
+        def corridor(st):
+            import casadi as ca
+
+            q = st.param("corridor")
+            # the stage's motion is a degree-4 polynomial in τ: inside the convex corridor
+            # when its five Bézier control points are (the two ends and the three of hull())
+            pts = [st.position] + [h.position for h in st.hull()] + [st.next_state[model.STATE.position]]
+            return ca.vertcat(*[ca.dot(q[4 * j : 4 * j + 3], p) - q[4 * j + 3] for p in pts for j in range(M)])
 
         return (
-            # midpoint: a re-solve after a violation between the stages asks it at the stage
-            # midpoints too (not hull: the distance is not convex, control points prove nothing)
-            PathRow("clearance", lambda st: fn(st.position), lower=lower, unit="m", quantity="clearance to the scene",
-                    midpoint=True, scale=lambda ctx: max(c, 1.0)),
+            PathRow("clearance", corridor, lower=0.0, terminal=False, dense=False, unit="m",
+                    quantity="clearance corridor (half-plane distance beyond clearance_m)", scale=lambda ctx: 1.0),
         )
 
     def terms(self):
         if not self.occlusion:
             return ()
-        fn, n, delta = self.grid.casadi(), self.n_sight, self.delta_m
+        L, n = self.n_lines, self.n_sight
 
         def occlusion(st):
             import casadi as ca
 
-            target = st.ref("px", "py", "pz")
-            radius = st.ref("radius") if st.has_ref("radius") else 0.0
-            seg = target - st.position
-            horiz = ca.sqrt(seg[0] ** 2 + seg[2] ** 2 + 1e-6)
-            reach = ca.fmin(ca.fmax(1.0 - (radius + delta) / horiz, 0.0), 1.0)
+            planes = st.param("sight_planes")
+            frac = st.param("sight_fractions")
+            size = st.param("target_size")
+            delta = st.param("occlusion_delta")[0]
+            cam = st.position
+            ends, reach = _sight_lines(cam, st.ref("px", "py", "pz"), size[0], size[1], delta, L, ca)
             total = 0
-            for i in range(n):
-                d = fn(st.position + reach * ((i + 0.5) / n) * seg)
-                total = total + ca.fmax(0.0, delta - d) ** 2
-            return total / (n * delta**2)
+            for l in range(L):
+                for i in range(n):
+                    s = cam + reach * frac[l * n + i] * (ends[l] - cam)
+                    j = 4 * (l * n + i)
+                    d = ca.dot(planes[j : j + 3], s) - planes[j + 3]
+                    total = total + ca.fmax(0.0, delta - d) ** 2
+            return st.param("occlusion_boost")[0] * total / (L * n * delta**2)
 
         return (CostTerm("occlusion", occlusion, weight=lambda o: o.w_occlusion / OCCLUSION_SCALE**2, running=True),)
+
+    # -- the values ----------------------------------------------------------------------
+    def linearisation(self, instance) -> tuple[np.ndarray, np.ndarray]:
+        """``(positions (N+1, 3) m, θ (N+1,) m)`` the data are computed around."""
+        if self.around is not None:
+            return self.around
+        theta = np.asarray(instance.profile[1], float)
+        return instance.path(theta)[:, 0:3], theta
+
+    def stage_param_values(self, instance):
+        pos, theta = self.linearisation(instance)
+        N = len(pos) - 1
+        planes = sd_corridor.safe_corridors(self.samples, pos[:-1], pos[1:], self.clearance_m + self.pad_m, self.n_planes,
+                                            reach_m=_CORRIDOR_REACH_M, cover_m=_COVER_M)
+        planes = np.concatenate([planes, planes[-1:]])  # stage N has no motion: its row is unused
+        out = {"corridor": planes.reshape(N + 1, -1)}
+        if self.occlusion:
+            tgt = reference.target_spline(instance.shot, knots=instance.keyframe_theta)(theta)
+            ends, reach = _sight_lines(pos, tgt[:, 0:3], tgt[:, 3], tgt[:, 4], self.delta_m, self.n_lines, np)
+            frac = _closest_fractions(self.scene, pos, np.stack(ends, axis=1), reach, self.n_sight)  # (N+1, L, n)
+            # samples (N+1, L, n, 3) in the order the term reads them
+            smp = pos[:, None, None, :] + (reach[:, None, None, None] * frac[..., None]) * (np.stack(ends, axis=1)[:, :, None, :] - pos[:, None, None, :])
+            tp = sd_corridor.tangent_planes(self.scene, smp.reshape(-1, 3))
+            out["sight_planes"] = tp.reshape(N + 1, -1)
+            out["sight_fractions"] = frac.reshape(N + 1, -1)
+            out["target_size"] = tgt[:, 3:5]
+            out["occlusion_boost"] = (np.ones(N + 1) if self.boost is None else np.asarray(self.boost, float)).reshape(N + 1, 1)
+        return out
+
+
+def _closest_fractions(scene, cams: np.ndarray, ends: np.ndarray, reach: np.ndarray, n: int) -> np.ndarray:
+    """Fractions (S, L, n) of ``reach`` along each line of sight ``cams[k]`` → ``ends[k, l]``
+    at which to linearise the scene's distance: the ``n`` smallest exact distances of
+    ``_SIGHT_SCAN`` evenly spaced points, at least two scan steps apart (so that a wall
+    between two fixed samples is never missed; the term then watches where the geometry is)."""
+    m = _SIGHT_SCAN
+    grid = (np.arange(m) + 0.5) / m
+    pts = cams[:, None, None, :] + (reach[:, None, None, None] * grid[None, None, :, None]) * (ends[:, :, None, :] - cams[:, None, None, :])
+    d = sd.signed_distance(scene, pts.reshape(-1, 3)).reshape(pts.shape[:-1])  # (S, L, m)
+    out = np.empty(d.shape[:2] + (n,))
+    work = d.copy()
+    idx = np.arange(m)
+    for i in range(n):
+        j = np.argmin(work, axis=-1)
+        out[..., i] = grid[j]
+        work = np.where(np.abs(idx[None, None, :] - j[..., None]) <= 2, np.inf, work)
+    return np.sort(out, axis=-1)
+
+
+def _sight_lines(cam, centre, radius, height, delta, n_lines: int, lib):
+    """End points of the lines of sight from ``cam`` to the target — its centre, the top and
+    the bottom of the part the metric samples, its left and right rims as seen from the camera
+    (``n_lines`` of them, in that order) — and the fraction ``reach`` of each line that stays
+    ``radius + delta`` horizontally short of the target's axis. NumPy ((K, 3) arrays) or CasADi
+    ((3, 1) columns) by ``lib``."""
+    if lib is np:
+        cam, centre = np.asarray(cam, float), np.asarray(centre, float)
+        radius, height = np.asarray(radius, float), np.asarray(height, float)
+        seg = centre - cam
+        horiz = np.sqrt(seg[:, 0] ** 2 + seg[:, 2] ** 2 + 1e-6)
+        reach = np.clip(1.0 - (radius + delta) / horiz, 0.0, 1.0)
+        up = np.zeros_like(seg)
+        up[:, 1] = 1.0
+        perp = np.stack([-seg[:, 2], np.zeros(len(seg)), seg[:, 0]], axis=1) / horiz[:, None]
+        lift = np.minimum(0.1 * height + 0.5, height / 2)
+        top, bottom = (0.4 * height)[:, None], (-0.5 * height + lift + 0.1 * height)[:, None]
+        r = radius[:, None]
+    else:
+        seg = centre - cam
+        horiz = lib.sqrt(seg[0] ** 2 + seg[2] ** 2 + 1e-6)
+        reach = lib.fmin(lib.fmax(1.0 - (radius + delta) / horiz, 0.0), 1.0)
+        up = lib.DM([0.0, 1.0, 0.0])
+        perp = lib.vertcat(-seg[2], 0.0, seg[0]) / horiz
+        lift = lib.fmin(0.1 * height + 0.5, height / 2)
+        top, bottom = 0.4 * height, -0.5 * height + lift + 0.1 * height
+        r = radius
+    ends = [centre, centre + top * up, centre + bottom * up, centre + r * perp, centre - r * perp][:n_lines]
+    return ends, reach
 
 
 def corridor_grid(shot: Shot, scene, options, via=None) -> "sd.DistanceGrid":
@@ -132,25 +270,55 @@ def corridor_grid(shot: Shot, scene, options, via=None) -> "sd.DistanceGrid":
 def prepare(shot: Shot, method, options, scene) -> tuple[Shot, tuple, dict]:
     """``(shot, extensions, via)`` for planning ``shot`` with ``method`` in ``scene``: keyframes
     checked (``ShotError``) or pushed out (warning), the via-points of a collision-free
-    reference and the scene extension on the grid around it."""
+    reference (searched on the distance grid around the corridor) and the scene extension."""
     if options.push_out_keyframes:
         shot = push_out(shot, scene, options.clearance_m)
     else:
         check_keyframes(shot, scene, options.clearance_m)
     grid = corridor_grid(shot, scene, options)
-    pad = _PAD_PER_SPACING * grid.spacing_m
-    via = collision_free_via(shot, scene, grid, options.clearance_m, pad)
+    via = collision_free_via(shot, scene, grid, options.clearance_m, _PAD_PER_SPACING * grid.spacing_m)
+    lo, hi = grid.lo, grid.hi
     if via:
         # the routed corridor may reach outside the first grid
-        grid2 = corridor_grid(shot, scene, options, via)
-        if grid2.digest != grid.digest:
-            grid = grid2
+        pts = np.concatenate([np.asarray(v, float).reshape(-1, 3) for v in via.values()])
+        lo, hi = np.minimum(lo, pts.min(axis=0) - _GRID_MARGIN_M), np.maximum(hi, pts.max(axis=0) + _GRID_MARGIN_M)
+    samples = sd_corridor.surface_sample(scene, lo - _TERRAIN_MARGIN_M, hi + _TERRAIN_MARGIN_M, _SAMPLE_SPACING_M)
     name = getattr(method, "name", method)
     occlusion = name in options.occlusion_methods and name != "ang" and options.w_occlusion > 0 and shot.has_targets
     if occlusion and not _reference_occluded(shot, scene, via):
         occlusion = False  # the reference path always sees the target: the term could only cost time
-    ext = SceneExtension(grid, options.clearance_m, pad, occlusion, options.occlusion_distance_m)
+    ext = SceneExtension(scene, samples, options.clearance_m, _SAMPLE_PAD_M, occlusion, options.occlusion_distance_m)
     return shot, (ext,), via
+
+
+def linearised_at(inst, traj: Trajectory, boost=None):
+    """``inst`` with its scene extension's data linearised around ``traj`` (another method's
+    plan used as the initial guess, or the previous solve of a re-solve)."""
+    from .instance import ProblemInstance
+
+    exts = []
+    for e in inst.extensions:
+        if isinstance(e, SceneExtension):
+            e = e.replace(around=_stage_points(traj, inst.options.N, inst.length), boost=boost if boost is not None else e.boost)
+        exts.append(e)
+    return ProblemInstance(inst.shot, inst.method, inst.options, ray_cast=inst.ray_cast, target_scales=inst.target_scales,
+                           extensions=tuple(exts), via=inst.via)
+
+
+def _stage_points(traj: Trajectory, N: int, length: float) -> tuple[np.ndarray, np.ndarray]:
+    """Positions (N+1, 3) and progress (N+1,) of ``traj`` at N+1 equal steps (its stages when
+    it has N), the progress scaled onto a path of ``length``."""
+    smp = traj if traj.n_stages == N else traj.sample(np.linspace(traj.t[0], traj.t[-1], N + 1))
+    scale = length / max(float(smp.theta[-1]), 1e-9)
+    return np.asarray(smp.states[:, model.STATE.position], float), np.clip(np.asarray(smp.theta, float) * scale, 0.0, length)
+
+
+def occluded_stages(traj: Trajectory, scene) -> np.ndarray:
+    """Indices of the stages of ``traj`` whose target another object hides (more than
+    :data:`studykit.metrics.scene.OCCLUDED_THRESHOLD`, as the metric counts it)."""
+    tgt = reference.target_spline(traj.shot, knots=traj.stats.get("keyframe_theta"))(traj.theta)
+    hidden = _hidden_fraction(scene, traj.states[:, model.STATE.position], tgt)
+    return np.flatnonzero(hidden > _OCCLUDED_SHARE)
 
 
 def _reference_occluded(shot: Shot, scene, via, n: int = 24) -> bool:
@@ -199,61 +367,73 @@ def exact_clearance(traj: Trajectory, scene, samples_per_stage: int = 4) -> dict
     return {"min_m": float(d[k]), "time_s": float(times[k]), "point": pos[k], "object": near.object_names(scene)[0]}
 
 
-def require_clear(traj: Trajectory, scene, options, method: str, remedy: str | None = None) -> dict:
-    """:func:`exact_clearance`; raises ``PlanningError`` (time, object, distance) when the
-    plan comes closer than ``options.clearance_m``."""
-    ex = exact_clearance(traj, scene, options.dense_samples_per_stage)
+def require_clear(traj: Trajectory, scene, options, method: str, remedy: str | None = None, measured: dict | None = None) -> dict:
+    """:func:`exact_clearance` (or the ``measured`` result of it); raises ``PlanningError``
+    (time, object, distance) when the plan comes closer than ``options.clearance_m``."""
+    ex = exact_clearance(traj, scene, options.dense_samples_per_stage) if measured is None else measured
     if ex["min_m"] < options.clearance_m - _EXACT_TOL_M:
         tried = f" (also after {remedy})" if remedy else ""
         raise PlanningError(
             f"shot {traj.shot.shot_id!r}, method {method!r}: the plan passes {ex['min_m']:.2f} m from scene object "
             f"{ex['object']!r} at t = {ex['time_s']:.1f} s, position {np.round(ex['point'], 1).tolist()}, closer than "
-            f"PlannerOptions.clearance_m = {options.clearance_m:g} m{tried}; raise PlannerOptions.N or "
-            f"lower scene_resolution_m (now {options.scene_resolution_m:g} m)"
+            f"PlannerOptions.clearance_m = {options.clearance_m:g} m{tried}; raise PlannerOptions.N, "
+            f"move a keyframe away from it, or lower PlannerOptions.clearance_m"
         )
     return ex
 
 
-def with_pad(extensions: tuple, extra_m: float) -> tuple:
-    """The extensions with every scene extension's pad raised by ``extra_m``."""
-    out = []
-    for e in extensions:
-        if isinstance(e, SceneExtension):
-            e = SceneExtension(e.grid, e.clearance_m, e.pad_m + extra_m, e.occlusion, e.delta_m, e.n_sight)
-        out.append(e)
-    return tuple(out)
+def _scene_extension(inst) -> "SceneExtension | None":
+    return next((e for e in inst.extensions if isinstance(e, SceneExtension)), None)
 
 
 def ensure_clear(inst, traj: Trajectory, scene, resolve) -> Trajectory:
-    """Check ``traj`` (planned from ``inst``) exactly against ``scene``; re-solve once through
-    ``resolve(instance, warm_start) -> Trajectory`` with the clearance pad raised by the
-    shortfall (plus a quarter of the grid spacing), then :func:`require_clear`. Adds
-    ``scene_min_clearance_m``, ``scene_min_clearance_time_s``, ``scene_nearest_object``,
-    ``scene_via_points`` (per segment), ``scene_remedy``, and ``scene_name`` /
-    ``scene_clearance_m`` (what the flight pre-flight check holds the plan to) to the stats."""
-    from .instance import ProblemInstance
-
+    """Check ``traj`` (planned from ``inst``) exactly against ``scene`` — clearance on the
+    motion between the stages (open3d), occlusion at the stages (ray casts as the metric) —
+    and where it falls short re-linearise the scene's data around it (corridors, tangent
+    planes; the occlusion weight ×4 on the occluded stages and their neighbours) and re-solve
+    warm through ``resolve(instance, warm_start) -> Trajectory``, at most
+    ``_MAX_CLEARANCE_RESOLVES`` times for clearance and ``_MAX_OCCLUSION_RESOLVES`` for
+    occlusion; then :func:`require_clear`. Solve times and iterations add up over the
+    re-solves. Adds ``scene_min_clearance_m``, ``scene_min_clearance_time_s``,
+    ``scene_nearest_object``, ``scene_via_points`` (per segment), ``scene_remedy``,
+    ``scene_resolves``, ``scene_occluded_stages`` and ``scene_name`` / ``scene_clearance_m``
+    (what the flight pre-flight check holds the plan to) to the stats."""
     o = inst.options
-    first = exact_clearance(traj, scene, o.dense_samples_per_stage)
-    remedy = None
-    if first["min_m"] < o.clearance_m - _EXACT_TOL_M:
-        ext = next((e for e in inst.extensions if isinstance(e, SceneExtension)), None)
-        extra = o.clearance_m - first["min_m"] + (_PAD_PER_SPACING * ext.grid.spacing_m if ext is not None else 0.5)
-        retry_inst = ProblemInstance(inst.shot, inst.method, o, ray_cast=inst.ray_cast, target_scales=inst.target_scales,
-                                     extensions=with_pad(inst.extensions, extra), via=inst.via)
+    ext = _scene_extension(inst)
+    remedy, remedies = None, []
+    n_clear = n_occ = 0
+    ex = exact_clearance(traj, scene, o.dense_samples_per_stage)
+    occluded = occluded_stages(traj, scene) if ext is not None and ext.occlusion else np.array([], int)
+    while ext is not None:
+        short = ex["min_m"] < o.clearance_m - _EXACT_TOL_M
+        if short and n_clear >= _MAX_CLEARANCE_RESOLVES:
+            break
+        if not short and (len(occluded) == 0 or n_occ >= _MAX_OCCLUSION_RESOLVES):
+            break
+        boost = ext.boost
+        why = f"the exact check found {ex['min_m']:.2f} m to {ex['object']!r} at t = {ex['time_s']:.1f} s" if short else \
+            f"the target was occluded at {len(occluded)} of {traj.n_stages + 1} stages"
+        if len(occluded):
+            boost = np.ones(o.N + 1) if boost is None else np.asarray(boost, float).copy()
+            near = np.unique(np.clip(occluded[:, None] + np.arange(-2, 3)[None, :], 0, o.N))
+            boost[near] *= _OCCLUSION_BOOST
+        retry_inst = linearised_at(inst, traj, boost)
         try:
             retry = resolve(retry_inst, traj)
         except PlanningError as exc:
-            remedy = f"re-solving with the clearance padded by {extra:.2f} m failed ({exc})"
-        else:
-            both = dict(retry.stats)
-            for key in ("solve_time_s", "solve_cpu_s", "iterations", "setup_time_s", "build_time_s"):
-                if key in traj.stats and key in retry.stats:
-                    both[key] = traj.stats[key] + retry.stats[key]
-            traj = retry.replace(stats=both)
-            remedy = (f"re-solved with the clearance padded by {extra:.2f} m after the exact check found "
-                      f"{first['min_m']:.2f} m to {first['object']!r}")
-    ex = require_clear(traj, scene, o, inst.method.name, remedy)
+            remedies.append(f"a re-solve after {why} failed ({exc})")
+            break
+        both = dict(retry.stats)
+        for key in ("solve_time_s", "solve_cpu_s", "iterations", "setup_time_s", "build_time_s"):
+            if key in traj.stats and key in retry.stats and traj.stats[key] is not None and retry.stats[key] is not None:
+                both[key] = traj.stats[key] + retry.stats[key]
+        n_clear, n_occ = n_clear + short, n_occ + (not short)
+        remedies.append(f"re-linearised around the plan and re-solved after {why}")
+        traj, inst, ext = retry.replace(stats=both), retry_inst, _scene_extension(retry_inst)
+        ex = exact_clearance(traj, scene, o.dense_samples_per_stage)
+        occluded = occluded_stages(traj, scene) if ext.occlusion else np.array([], int)
+    remedy = "; ".join(remedies) or None
+    ex = require_clear(traj, scene, o, inst.method.name, remedy, ex)
     stats = dict(traj.stats)
     stats.update(
         scene_name=scene.name,
@@ -263,5 +443,7 @@ def ensure_clear(inst, traj: Trajectory, scene, resolve) -> Trajectory:
         scene_nearest_object=ex["object"],
         scene_via_points={int(j): int(len(v)) for j, v in (inst.via or {}).items()},
         scene_remedy=remedy,
+        scene_resolves=n_clear + n_occ,
+        scene_occluded_stages=int(len(occluded)),
     )
     return traj.replace(stats=stats)
