@@ -157,7 +157,9 @@ def cli_message(message: str, command: str | None) -> str:
 def _cmd_plan(args: argparse.Namespace) -> int:
     """Plan every shot of a file with the chosen methods; writes ``OUT/<shot_id>/<method>.csv``
     and ``.json`` (the layout ``studykit batch plan`` writes and ``studykit batch render``
-    reads). The scene is ``--scene``, else the example scene the file's shots name. Methods
+    reads). The scene is ``--scene``, else the example scene the file's shots name; the plans
+    keep ``PlannerOptions.clearance_m`` from it, route around buildings and (``ours``) keep the
+    target in sight, unless ``--scene-free`` asks for the paper's planner. Methods
     that frame targets need each keyframe's target: in a scene they are identified from the
     keyframes' boxes first; without one, those methods are skipped with the command that
     identifies them, and the others are still planned."""
@@ -176,6 +178,10 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     if args.scene and named and named != {args.scene}:
         print(f"note: the file's shots say scene {', '.join(sorted(named))}; planning in --scene {args.scene}", file=sys.stderr)
     options = PlannerOptions(N=args.stages, solver=args.solver)
+    aware = scene is not None and not args.scene_free
+    if scene is not None:
+        print(f"planning {'in' if aware else 'scene-free (--scene-free), LOOK-AT rays from'} {scene_ref}"
+              + (f", {options.clearance_m:g} m clear of it" if aware else ""))
 
     needs = [m for m in methods if _needs_targets(m)]
     untargeted = [s for s in shots if any(k.target is None for k in s.keyframes)]
@@ -195,7 +201,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
                "or pass --scene so that plan identifies them from the keyframes' boxes")
         print(f"skipping {', '.join(needs)} for {', '.join(still)}: keyframes without targets; {how}", file=sys.stderr)
     jobs = [
-        batch.plan_job(s, m, options, scene=scene_ref, scene_aware=bool(args.scene))
+        batch.plan_job(s, m, options, scene=scene_ref, scene_aware=aware)
         for s in shots for m in methods
         if not (_needs_targets(m) and any(k.target is None for k in s.keyframes))
     ]
@@ -267,7 +273,9 @@ def register(sub) -> None:
     p.add_argument("--method", nargs="+", default=["ours"], choices=[*_methods(), "all"], help="method(s) to plan with")
     p.add_argument("--scene", default=None,
                    help="scene the shot is in: an example name, city:SEED or a scene file (targets from boxes, LOOK-AT's rays); "
-                        "the plans then keep PlannerOptions.clearance_m from it and route around buildings")
+                        "the plans keep PlannerOptions.clearance_m from it and route around buildings (default: the file's example scene)")
+    p.add_argument("--scene-free", action="store_true",
+                   help="plan as the paper does, ignoring the scene's geometry (LOOK-AT still casts its rays into it)")
     p.add_argument("--stages", type=int, default=100, help="horizon length N")
     p.add_argument("--solver", default="ipopt", choices=["ipopt", "fatrop"], help="NLP solver")
     p.add_argument("--out", default="plans", help="output folder, created if missing")

@@ -105,7 +105,7 @@ def _plan(args) -> int:
     executor = batch.make_executor(args.workers, args.dask)
     try:
         result = batch.plan_all(list(table["shot"]), args.methods, options, scene=args.scene, executor=executor,
-                                cache=_cache(args), progress=not args.quiet, errors="collect")
+                                cache=_cache(args), progress=not args.quiet, errors="collect", scene_aware=not args.scene_free)
         plans = workflow.plans_table(result, table)
         workflow.save_plans(plans, args.out, options)
         print(f"{len(plans)} of {len(result)} plans written to {args.out} ({result.n_cached} from the cache, "
@@ -171,7 +171,10 @@ def register(subparsers) -> None:
     p.add_argument("--methods", nargs="+", default=list(methods()), choices=list(methods()))
     p.add_argument("--N", type=int, default=100, help="planner horizon in stages (default 100)")
     p.add_argument("--rule", default="thirds", help="composition rule (thirds, thirds-lines, golden, keep)")
-    p.add_argument("--scene", default=None, help="scene for LOOK-AT's ray casts (default: each shot's own scene)")
+    p.add_argument("--scene", default=None, help="scene the plans keep clearance_m from and LOOK-AT casts its rays into "
+                                                  "(default: each shot's own scene)")
+    p.add_argument("--scene-free", action="store_true",
+                   help="plan as the paper does, ignoring the scene's geometry (LOOK-AT still casts its rays into it)")
     p.add_argument("--metrics", type=Path, default=None, help="also write the metrics of every plan to this CSV")
     _executor_args(p)
     p.set_defaults(func=_plan)

@@ -109,7 +109,12 @@ def test_plan_identifies_targets_from_boxes_in_the_sessions_scene(tmp_path):
     out = _run("plan", str(session), "--method", "all", "--stages", "30", "--out", str(tmp_path / "plans"), "--quiet")
     assert out.returncode == 0, out.stderr
     assert "planning in the file's scene 'oldtown'" in out.stdout and "identifying the targets" in out.stdout
+    assert "planning in oldtown, 4 m clear of it" in out.stdout
     assert len(list((tmp_path / "plans").glob("*/*.csv"))) == 2 * 4
+    # in the file's scene the plans keep the clearance (the flight pre-flight check reads these)
+    for meta in (tmp_path / "plans").glob("*/*.json"):
+        stats = json.loads(meta.read_text())["stats"]
+        assert stats["scene_name"] == "oldtown" and stats["scene_min_clearance_m"] >= stats["scene_clearance_m"] - 0.05, meta
 
 
 def _umask() -> int:
