@@ -19,8 +19,11 @@
 # Every shot is planned with the four methods — `ours` (framing and visibility terms), `ours-cf`
 # (framing only), `ang` (keyframe angles) and `lookat` (keyframe centre rays into the scene) —
 # through the batch layer (`studykit.batch.plan_all`): a local process pool by default, a Dask
-# cluster with `DASK`, and an on-disk cache, so a re-run recomputes only what changed. For one
-# shot: the paper's Fig. 6 comparison and a feasibility plot; then the metrics of every plan.
+# cluster with `DASK`, and an on-disk cache, so a re-run recomputes only what changed. The plans
+# are made in each shot's scene (`SCENE_AWARE`): the camera keeps `PlannerOptions.clearance_m`
+# from every building, the reference is routed around them and `ours` keeps its target in sight
+# — the paper's planner ignores the scene, and its plans are compared with these at the end.
+# For one shot: the paper's Fig. 6 comparison and a feasibility plot; then the metrics of every plan.
 
 # %% tags=["parameters"]
 SMALL = False  # True: the tiny parameter set of the tests (horizon 30, one process)
@@ -31,6 +34,7 @@ WORKERS = None  # processes; None: one per CPU (1 when SMALL)
 DASK = None  # None: local process pool; "local": a Dask LocalCluster; or a scheduler address
 FIG6_SHOT = None  # shot id of the Fig. 6 comparison; None: by the rule below (largest ang-vs-ours discrepancy)
 METRICS_FPS = 15.0  # frames per second at which framing and visibility are evaluated
+SCENE_AWARE = True  # the study's plans keep clear of the scene; False: the paper's scene-free planner
 
 # %%
 from IPython.display import display
@@ -54,7 +58,7 @@ print(f"{len(table)} shots x {len(METHODS)} methods, N = {options.N}")
 
 # %%
 result = batch.plan_all(list(table["shot"]), METHODS, options, executor=executor, cache=root / "cache",
-                        errors="collect")
+                        errors="collect", scene_aware=SCENE_AWARE)
 print(result)
 plans = workflow.plans_table(result, table)
 workflow.save_plans(plans, root / "plans", options)
@@ -111,65 +115,74 @@ fig
 
 # %%
 metrics = workflow.metrics_table(plans, METRICS_FPS, executor=executor, cache=root / "cache")
-executor.shutdown()
 out.table(metrics, "metrics", "Metrics of every plan")
 summary = workflow.method_summary(metrics)
 out.table(summary, "summary", "Metrics per method over all shots")
 summary
 
 # %% [markdown]
-# ## Scene-aware planning
-# The plans above ignore the scene, as the paper does: nothing keeps the camera out of the
-# buildings or the target in sight. First, how close every plan comes to the scene and how
-# often another object hides the target (`studykit.metrics.scene`, exact open3d distances and
-# ray casts). To keep the demo fast these are measured at `SCENE_FPS` = 5 frames per second,
-# not at the video rate, so a brief pass closer than the sampled frames can be missed.
+# ## In the scene: the paper's planner against the scene-aware one
+# The paper plans without the scene: nothing keeps the camera out of the buildings or the
+# target in sight. Every shot is planned here the other way too, and both sets are measured
+# (`studykit.metrics.scene`: exact open3d distances to the scene mesh and ray casts to the
+# target's surface). To keep the demo fast these are measured at `SCENE_FPS` = 5 frames per
+# second, not at the video rate, so a brief pass closer than the sampled frames can be missed.
 
 # %%
 import pandas as pd
 
-from studykit.errors import PlanningError, ShotError
 from studykit.metrics import summary as plan_summary
 from studykit.metrics.scene import scene_summary
-from studykit.planner import plan
 
 SCENE_FPS = 5.0  # low on purpose: a demo; the videos run at 30 fps
+other = batch.plan_all(list(table["shot"]), METHODS, options, executor=executor, cache=root / "cache",
+                       errors="collect", scene_aware=not SCENE_AWARE)
+executor.shutdown()
+print(other)
+mode = "scene-aware" if SCENE_AWARE else "scene-free"
+other_mode = "scene-free" if SCENE_AWARE else "scene-aware"
+by_mode = {mode: plans, other_mode: workflow.plans_table(other, table)}
 scene_rows = []
-for r in plans.itertuples():
-    row = scene_summary(r.trajectory, scenes[r.scene], SCENE_FPS)
-    scene_rows.append({"shot_id": r.shot_id, "method": r.method, **row})
+for name, frame in by_mode.items():
+    for r in frame.itertuples():
+        row = scene_summary(r.trajectory, scenes[r.scene], SCENE_FPS)
+        scene_rows.append({"shot_id": r.shot_id, "method": r.method, "planning": name, **row})
 scene_metrics = pd.DataFrame(scene_rows)
-out.table(scene_metrics, "scene-metrics", f"Clearance and occlusion of every plan (scene-free planning, {SCENE_FPS:g} fps)")
-per_method = scene_metrics.groupby("method", sort=False).agg(
+out.table(scene_metrics, "scene-metrics", f"Clearance and occlusion of every plan, scene-free and scene-aware ({SCENE_FPS:g} fps)")
+per_method = scene_metrics.groupby(["method", "planning"], sort=False).agg(
     plans=("shot_id", "size"),
     shots_below_clearance=("min_clearance_m", lambda s: int((s < options.clearance_m).sum())),
     min_clearance_m=("min_clearance_m", "min"),
     occluded_frames_share=("occluded_share", "mean"),
     visible_unoccluded_share=("visible_unoccluded_share", "mean"),
 ).reset_index()
-out.table(per_method, "scene-summary", "Clearance and occlusion per method (scene-free planning)", key=7,
-          caption=f"Measured at {SCENE_FPS:g} fps on the scene mesh. shots_below_clearance: plans whose camera comes "
-                  f"closer than clearance_m = {options.clearance_m:g} m to any scene triangle (negative clearance: "
-                  "inside geometry); occluded_frames_share: mean over plans of the share of frames with the target "
-                  "hidden by another object; visible_unoccluded_share: mean share of frames with the target fully "
-                  "in frame and not occluded.")
+order = {m: i for i, m in enumerate(METHODS)}  # the methods in their usual order, both plannings of one together
+per_method = per_method.sort_values(["method", "planning"], key=lambda c: c.map(order) if c.name == "method" else c)
+out.table(per_method, "scene-summary", "Clearance and occlusion per method, scene-free and scene-aware planning", key=7,
+          caption=f"{len(table)} shots, measured at {SCENE_FPS:g} fps on the scene mesh. shots_below_clearance: plans "
+                  f"whose camera comes closer than clearance_m = {options.clearance_m:g} m to any scene triangle "
+                  "(negative clearance: inside geometry); occluded_frames_share: mean over plans of the share of "
+                  "frames with the target hidden by another object; visible_unoccluded_share: mean share of frames "
+                  "with the target fully in frame and not occluded. Failed plans are not counted (see above).")
 per_method
 
 # %% [markdown]
 # ### One shot, planned without and with the scene
 # The shot is chosen by a rule: the one whose scene-free `ours` plan comes closest to the
-# scene (smallest minimum clearance). It is planned again with `plan(shot, "ours", options,
-# scene=...)`, which keeps `PlannerOptions.clearance_m` from every triangle, and the new plan
-# is measured the same way.
+# scene (smallest minimum clearance); beside it, the same shot planned with
+# `plan(shot, "ours", options, scene=...)`, measured the same way.
 
 # %%
-ours_scene = scene_metrics[scene_metrics["method"] == "ours"]
-if ours_scene.empty:
+free_ours = scene_metrics[(scene_metrics["method"] == "ours") & (scene_metrics["planning"] == "scene-free")]
+aware_ours = by_mode["scene-aware"]
+aware_ours = aware_ours[aware_ours["method"] == "ours"].set_index("shot_id")
+free_ours = free_ours[free_ours["shot_id"].isin(aware_ours.index)]
+if free_ours.empty:
     aware_shot = None
-    out.note("No scene-free ours plan solved, so there is no shot to plan with the scene.")
-    print("no ours plan to compare")
+    out.note("No shot has both a scene-free and a scene-aware ours plan, so there is nothing to compare.")
+    print("no ours plans to compare")
 else:
-    worst = ours_scene.loc[ours_scene["min_clearance_m"].idxmin()]
+    worst = free_ours.loc[free_ours["min_clearance_m"].idxmin()]
     aware_shot = worst["shot_id"]
     aware_rule = (f"the smallest minimum clearance of a scene-free ours plan: {worst['min_clearance_m']:.2f} m "
                   f"at t = {worst['min_clearance_time_s']:.1f} s from {worst['min_clearance_object']}")
@@ -179,17 +192,13 @@ else:
         # then the clearance rows are inactive and the two plans should nearly coincide
         out.note(f"Every scene-free ours plan here already keeps clearance_m = {options.clearance_m:g} m, so the "
                  "scene-aware plan is expected to differ little (only through the occlusion term).")
-    free = plans[(plans["shot_id"] == aware_shot) & (plans["method"] == "ours")].iloc[0]
+    frees = by_mode["scene-free"]
+    free = frees[(frees["shot_id"] == aware_shot) & (frees["method"] == "ours")].iloc[0]
+    aware = aware_ours.loc[aware_shot, "trajectory"]
     aware_scene = scenes[free["scene"]]
-    try:
-        aware = plan(free["trajectory"].shot, "ours", options, scene=aware_scene)
-    except (PlanningError, ShotError) as exc:
-        aware = None
-        out.note(f"The scene-aware ours plan of {aware_shot} failed: {exc}")
-        print("scene-aware plan failed:", exc)
 
 # %%
-if aware_shot is not None and aware is not None:
+if aware_shot is not None:
     pair = {"ours, scene-free": free["trajectory"], "ours, scene-aware": aware}
     compare = pd.DataFrame([
         {"plan": name, **{k: plan_summary(t, SCENE_FPS, scene=aware_scene)[k] for k in
