@@ -128,6 +128,7 @@ def _profile(scene, poses, resolution=(1280, 720)) -> dict[str, float]:
     """Median CPU ms of each step of a frame (the steps of render_camera / trace, timed one
     by one), the shadow rays cast, the edge pixels of the adaptive pass and the sRGB cost."""
     from studykit.render import ADAPTIVE_OFFSETS, Camera, Look
+    from studykit.render._camera import ADAPTIVE_CONTRAST
     from studykit.render import _kernels as K
     from studykit.render import _shade as S
 
@@ -145,7 +146,7 @@ def _profile(scene, poses, resolution=(1280, 720)) -> dict[str, float]:
         cam = Camera(pos, yaw, pitch, math.radians(50.0), resolution)
         rays, _, c = _clock(lambda: cam._scratch_rays(1))
         add("ray_setup_ms", c)
-        ans, _, c = _clock(lambda: scene.cast_raw(rays))
+        ans, _, c = _clock(lambda: S.cast(scene, rays))
         add("primary_cast_ms", c)
         tab = S._tables(scene)
         t, prim, nrm, uvs = ans["t_hit"], ans["primitive_ids"].view(np.int32), ans["primitive_normals"], ans["primitive_uvs"]
@@ -155,36 +156,37 @@ def _profile(scene, poses, resolution=(1280, 720)) -> dict[str, float]:
         tfar = tab.height_m / float(sun[1]) + 1.0
         k, _, c = _clock(lambda: K.shadow_rays(rays, t, prim, nrm, sun, w, buf, idx, lit))
         add("shadow_gather_ms", c)
-        blocked, _, c = _clock(lambda: scene.occluded_raw(buf[:k], tnear=look.shadow_bias_m, tfar=tfar))
+        blocked, _, c = _clock(lambda: S.occluded(scene, buf[:k], look.shadow_bias_m, tfar))
         add("occlusion_test_checker_ms", c)
         K.apply_occlusion(lit, idx[:k], blocked, 3)
         k2, _, c = _clock(lambda: K.shadow_rays_between(rays, t, prim, tab.object, nrm, sun, w, buf, idx, lit))
         add("shadow_between_gather_ms", c)
-        blocked2, _, c = _clock(lambda: scene.occluded_raw(buf[:k2], tnear=look.shadow_bias_m, tfar=tfar))
+        blocked2, _, c = _clock(lambda: S.occluded(scene, buf[:k2], look.shadow_bias_m, tfar))
         add("occlusion_test_between_ms", c)
         K.apply_occlusion(lit, idx[:k2], blocked2, 3)
-        K.finish_visibility(lit)
         share("shadow_rays_per_pixel", (k + k2) / n)
         p = S._params(look, cam.fov_y / h, True, tab)
         a = tab.atlas
-        out = np.empty((n, 3), np.uint8)
-        _, _, c = _clock(lambda: K.shade(rays, t, prim, nrm, uvs, lit, p, tab.color, tab.material, a.triangle_texture,
-                                         a.triangle_uv, a.density, a.factors, a.texels, a.levels, a.n_levels, out,
-                                         S._NO_LIN))
+        out, ids, codes = np.empty((n, 3), np.uint8), np.empty(n, np.int32), lit.copy()
+        # the shading pass also settles the shadow codes to 0/1 and writes the object ids
+        _, _, c = _clock(lambda: K.shade(rays, t, prim, nrm, uvs, lit, p, tab.color, tab.material, tab.object,
+                                         a.triangle_texture, a.triangle_uv, a.density, a.factors, a.texels, a.levels,
+                                         a.n_levels, out, S._NO_LIN, ids))
         add("shading_kernel_ms", c)
         lin = np.empty((n, 3), np.float32)
-        K.shade(rays, t, prim, nrm, uvs, lit, p, tab.color, tab.material, a.triangle_texture, a.triangle_uv, a.density,
-                a.factors, a.texels, a.levels, a.n_levels, S._NO_U8, lin)
-        ids = np.take(tab.object, prim)
+        K.shade(rays, t, prim, nrm, uvs, codes, p, tab.color, tab.material, tab.object, a.triangle_texture,
+                a.triangle_uv, a.density, a.factors, a.texels, a.levels, a.n_levels, S._NO_U8, lin, ids)
         pixels = np.empty(n, np.int64)
-        m, _, c = _clock(lambda: K.find_edges(h, w, ids, t, nrm, lit, pixels))
+        m, _, c = _clock(lambda: K.find_edges(h, w, ids, prim, t, nrm, lit, lin, ADAPTIVE_CONTRAST, pixels))
         add("adaptive_find_edges_ms", c)
         share("adaptive_edge_pixel_share", m / n)
         f, up, right = (g(cam.yaw, cam.pitch) for g in (_geom().forward, _geom().up, _geom().right))
         ty = math.tan(cam.fov_y / 2)
         sub = np.empty((m * len(ADAPTIVE_OFFSETS), 6), np.float32)
         K.subsample_rays(pixels[:m], w, h, ADAPTIVE_OFFSETS, cam.position, f, up, right, cam.aspect * ty, ty, sub)
-        _, _, c = _clock(lambda: S.trace(scene, sub, look, True, cam.fov_y / h, True, linear=True, scratch="_aa"))
+        centre = S.Trace(S._NO_U8, lin, ids, t, nrm, lit, prim)
+        _, _, c = _clock(lambda: S.trace(scene, sub, look, True, cam.fov_y / h, True, linear=True, scratch="_aa",
+                                         centres=(centre, pixels[:m], len(ADAPTIVE_OFFSETS), w)))
         add("adaptive_subsamples_ms", c)
         enc = np.empty((n, 3), np.uint8)
         _, _, c = _clock(lambda: K.encode(lin, enc))

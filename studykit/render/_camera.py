@@ -126,6 +126,9 @@ class FrameInfo:
 #: ``antialias="adaptive"``: sub-pixel offsets (x right, y down, pixels) of the rotated-grid
 #: pattern cast on edge pixels; with the centre sample each edge pixel averages 5 rays
 ADAPTIVE_OFFSETS = np.array([[-0.375, -0.125], [0.125, -0.375], [0.375, 0.125], [-0.125, 0.375]], np.float32)
+#: ``antialias="adaptive"``: an edge is supersampled only where its two sides' colours differ
+#: by more than this on a gamma-2 scale (about 8 of 255 sRGB codes) in some channel
+ADAPTIVE_CONTRAST = 0.03
 
 
 def _antialias_mode(antialias) -> int:
@@ -179,7 +182,7 @@ def render_camera(
     pixel_angle = camera.fov_y / h
     tr = trace(scene, rays, look, shadows, pixel_angle, haze, linear=True, width=w)
     pixels = np.empty(h * w, np.int64)
-    m = _kernels.find_edges(h, w, tr.ids, tr.t, tr.normals, tr.lit, pixels)
+    m = _kernels.find_edges(h, w, tr.ids, tr.prim, tr.t, tr.normals, tr.lit, tr.linear, ADAPTIVE_CONTRAST, pixels)
     if m:
         pixels = pixels[:m]
         sub = np.empty((m * len(ADAPTIVE_OFFSETS), 6), np.float32)

@@ -42,7 +42,6 @@ __all__ = [
     "linear_to_srgb",
     "shadow_rays",
     "shadow_rays_between",
-    "finish_visibility",
     "subsample_shadow_rays",
     "apply_occlusion",
     "shade",
@@ -115,7 +114,7 @@ try:
     # material codes, the order of studykit.scene.MATERIALS
     _PLAIN, _FACADE, _ROOF, _WATER, _GRASS, _ASPHALT, _FOLIAGE, _METAL, _STONE = range(9)
 
-    @_jit
+    @_ijit
     def _sky(dx, dy, dz, p):
         """Linear sky colour of a unit view direction."""
         if dy < 0.0:
@@ -133,7 +132,7 @@ try:
             c2 = c * c
             c8 = c2 * c2 * c2 * c2
             c24 = c8 * c8 * c8
-            c600 = c24**25
+            c600 = _ipow(c24, 25)
             k = np.float32(0.35) * c24 + np.float32(0.6) * c600
             r += k * p[P.SUN_RAW]
             g += k * p[P.SUN_RAW + 1]
@@ -141,12 +140,24 @@ try:
         return r, g, b
 
     @_ijit
+    def _ipow(x, n):
+        """x ** n for an integer n >= 1, by squaring in float32 (numba's ``**`` with an integer
+        literal multiplied n times: 300 products per water pixel for the sun's glint)."""
+        out = np.float32(1.0)
+        while n > 0:
+            if n & 1:
+                out *= x
+            x *= x
+            n >>= 1
+        return out
+
+    @_ijit
     def _wave(x):
         """sin(x) to within 0.001 (a parabola refined once; the ground's variation pattern
         does not need libm's accuracy, and four sines per grass pixel cost more than the rest
         of its shading)."""
         tau = np.float32(6.2831855)
-        x = x - tau * math.floor(x * np.float32(0.15915494) + np.float32(0.5))  # to [-pi, pi)
+        x = x - tau * np.floor(x * np.float32(0.15915494) + np.float32(0.5))  # to [-pi, pi)
         y = np.float32(1.2732395) * x - np.float32(0.40528473) * x * abs(x)
         return np.float32(0.225) * (y * abs(y) - y) + y
 
@@ -203,123 +214,126 @@ try:
         return r, g, b
 
     @_ijit
-    def _shade_one(i, rays, t_hit, prim, normals, uvs, vis, p, color, material, tri_tex, tri_uv, tri_density,
-                   tex_factor, texels, levels, n_levels):
-        """Linear RGB of ray ``i``."""
-        ox, oy, oz = rays[i, 0], rays[i, 1], rays[i, 2]
-        dx, dy, dz = rays[i, 3], rays[i, 4], rays[i, 5]
-        tri = prim[i]
-        if tri < 0:
-            r, g, b = _sky(dx, dy, dz, p)
-            if p[P.VIRTUAL_GROUND] > 0.0 and dy < 0.0:
-                tg = (p[P.GROUND_Y] - oy) / dy
-                if tg > 0.0:
-                    light = p[P.SUN_UP]
-                    gr = p[P.GROUND] * (light * p[P.SUN_COL] + p[P.AMB_COL])
-                    gg = p[P.GROUND + 1] * (light * p[P.SUN_COL + 1] + p[P.AMB_COL + 1])
-                    gb = p[P.GROUND + 2] * (light * p[P.SUN_COL + 2] + p[P.AMB_COL + 2])
-                    f = math.exp(tg * p[P.HAZE_K])
-                    r = p[P.HAZE_COL] + (gr - p[P.HAZE_COL]) * f
-                    g = p[P.HAZE_COL + 1] + (gg - p[P.HAZE_COL + 1]) * f
-                    b = p[P.HAZE_COL + 2] + (gb - p[P.HAZE_COL + 2]) * f
-            return r, g, b
-        t = t_hit[i]
-        nx, ny, nz = normals[i, 0], normals[i, 1], normals[i, 2]
-        ndd = nx * dx + ny * dy + nz * dz
-        if ndd > 0.0:  # turn the normal towards the viewer
-            nx, ny, nz, ndd = -nx, -ny, -nz, -ndd
-        px, py, pz = ox + dx * t, oy + dy * t, oz + dz * t
-        mat = material[tri]
-        footprint = t * p[P.PIXEL_ANGLE]
-        tex = tri_tex[tri]
-        if tex >= 0:
-            b1, b2 = uvs[i, 0], uvs[i, 1]
-            b0 = np.float32(1.0) - b1 - b2
-            s = b0 * tri_uv[tri, 0, 0] + b1 * tri_uv[tri, 1, 0] + b2 * tri_uv[tri, 2, 0]
-            tt = b0 * tri_uv[tri, 0, 1] + b1 * tri_uv[tri, 1, 1] + b2 * tri_uv[tri, 2, 1]
-            # the pixel's footprint on the surface grows as it is seen at a grazing angle
-            slant = max(-ndd, np.float32(0.2))
-            lod = math.log2(max(footprint / slant, np.float32(1e-6))) + tri_density[tri]
-            r, g, b = _texture(tex, s, tt, lod, texels, levels, n_levels)
-            r *= tex_factor[tex, 0]
-            g *= tex_factor[tex, 1]
-            b *= tex_factor[tex, 2]
-        else:
-            r, g, b = color[tri, 0], color[tri, 1], color[tri, 2]
-        # the procedural patterns stand in for detail an untextured model lacks; a texture
-        # (a photographed facade, say) has its own
-        if tex < 0 and mat == _FACADE and abs(ny) < 0.3:
-            # window rows on vertical walls: position along the wall (perpendicular to the
-            # normal, symmetric in its sign) in window pitches, and up it in storeys
-            fs = (px * nz - pz * nx) * p[P.INV_WINDOW]
-            fs -= math.floor(fs)
-            fy = py * p[P.INV_FLOOR]
-            fy -= math.floor(fy)
-            window = fs > 0.2 and fs < 0.8 and fy > 0.3 and fy < 0.8 and py > 2.2
-            # blend towards the pattern's mean where a window is smaller than a pixel (no moire)
-            fade = min(max((footprint - np.float32(0.35)) / np.float32(0.9), np.float32(0.0)), np.float32(1.0))
-            shop = np.float32(0.7) if py < 2.2 else np.float32(1.0)
-            cov, rest = np.float32(0.3), np.float32(0.7)
-            gr, gg, gb = p[P.WINDOW], p[P.WINDOW + 1], p[P.WINDOW + 2]
-            if window:
-                r = (gr + rest * (r - gr) * fade) * shop
-                g = (gg + rest * (g - gg) * fade) * shop
-                b = (gb + rest * (b - gb) * fade) * shop
-            else:
-                r = (r + cov * (gr - r) * fade) * shop
-                g = (g + cov * (gg - g) * fade) * shop
-                b = (b + cov * (gb - b) * fade) * shop
-        elif tex < 0 and (mat == _GRASS or mat == _FOLIAGE):
-            # periods of 100 m and more only: finer patterns alias at aerial distances
-            f = np.float32(1.0) + np.float32(0.16) * _wave(px * np.float32(0.045) + _wave(pz * np.float32(0.031))) \
-                * _wave(pz * np.float32(0.052) + np.float32(0.7) * _wave(px * np.float32(0.027)))
-            r *= f
-            g *= f
-            b *= f
-        cos_sun = nx * p[P.SUN] + ny * p[P.SUN + 1] + nz * p[P.SUN + 2]
-        direct = cos_sun if (cos_sun > 0.0 and vis[i] != 0) else np.float32(0.0)
-        amb = ny * np.float32(0.45) + np.float32(0.55)  # hemispherical sky light
-        lr = r * (direct * p[P.SUN_COL] + amb * p[P.AMB_COL])
-        lg = g * (direct * p[P.SUN_COL + 1] + amb * p[P.AMB_COL + 1])
-        lb = b * (direct * p[P.SUN_COL + 2] + amb * p[P.AMB_COL + 2])
-        if mat == _WATER:
-            cos_i = min(max(-ndd, np.float32(0.0)), np.float32(1.0))
-            fres = np.float32(0.02) + np.float32(0.98) * (np.float32(1.0) - cos_i) ** 5
-            rx, ry, rz = dx + 2 * cos_i * nx, dy + 2 * cos_i * ny, dz + 2 * cos_i * nz
-            sr, sg, sb = _sky(rx, ry, rz, p)
-            gl = min(max(rx * p[P.SUN] + ry * p[P.SUN + 1] + rz * p[P.SUN + 2], np.float32(0.0)), np.float32(1.0))
-            gl = np.float32(1.5) * gl**300
-            lr = lr * (1 - fres) + sr * fres + gl * p[P.SUN_RAW]
-            lg = lg * (1 - fres) + sg * fres + gl * p[P.SUN_RAW + 1]
-            lb = lb * (1 - fres) + sb * fres + gl * p[P.SUN_RAW + 2]
-        elif mat == _METAL and direct > 0.0:
-            k = np.float32(2.0) * ndd
-            rx, ry, rz = dx - k * nx, dy - k * ny, dz - k * nz
-            sp = min(max(rx * p[P.SUN] + ry * p[P.SUN + 1] + rz * p[P.SUN + 2], np.float32(0.0)), np.float32(1.0))
-            sp = np.float32(0.5) * sp**40
-            lr += sp * p[P.SUN_COL]
-            lg += sp * p[P.SUN_COL + 1]
-            lb += sp * p[P.SUN_COL + 2]
-        f = math.exp(t * p[P.HAZE_K])
-        return (p[P.HAZE_COL] + (lr - p[P.HAZE_COL]) * f, p[P.HAZE_COL + 1] + (lg - p[P.HAZE_COL + 1]) * f,
-                p[P.HAZE_COL + 2] + (lb - p[P.HAZE_COL + 2]) * f)
-
-    @_ijit
     def _code(v):
         """8-bit sRGB code of a linear value."""
         x = min(max(v, np.float32(0.0)), np.float32(1.0))
         return SRGB_ENCODE[int(x * np.float32(65535.0) + np.float32(0.5))]
 
     @_pjit
-    def shade(rays, t_hit, prim, normals, uvs, vis, p, color, material, tri_tex, tri_uv, tri_density, tex_factor,
-              texels, levels, n_levels, out_u8, out_lin):
+    def shade(rays, t_hit, prim, normals, uvs, vis, p, color, material, obj, tri_tex, tri_uv, tri_density, tex_factor,
+              texels, levels, n_levels, out_u8, out_lin, out_ids):
         """Shade every ray: into ``out_u8`` (N, 3) sRGB uint8 when it has N rows, else into
-        ``out_lin`` (N, 3) linear float32 (for supersampling, which averages in linear light)."""
+        ``out_lin`` (N, 3) linear float32 (for supersampling, which averages in linear light).
+
+        In the same pass (one read of the buffers instead of three): ``vis`` (N,) goes from
+        the shadow passes' codes to 1 where the sun is seen and 0 elsewhere (1 or 4 mean
+        lit, see :func:`shadow_rays_between`), and ``out_ids`` (N,) int32 gets the hit's
+        object id from ``obj`` (per triangle, last row -1 for a miss)."""
         n = len(t_hit)
         to_u8 = out_u8.shape[0] == n
         for i in numba.prange(n):
-            r, g, b = _shade_one(i, rays, t_hit, prim, normals, uvs, vis, p, color, material, tri_tex, tri_uv,
-                                 tri_density, tex_factor, texels, levels, n_levels)
+            v = vis[i]
+            vis[i] = 1 if (v == 1 or v == 4) else 0
+            out_ids[i] = obj[prim[i]]
+            # the per-ray shading is written out in the loop: numba passes a called
+            # function's arrays with reference counting, which cost more than the shading
+            ox, oy, oz = rays[i, 0], rays[i, 1], rays[i, 2]
+            dx, dy, dz = rays[i, 3], rays[i, 4], rays[i, 5]
+            tri = prim[i]
+            if tri < 0:
+                r, g, b = _sky(dx, dy, dz, p)
+                if p[P.VIRTUAL_GROUND] > 0.0 and dy < 0.0:
+                    tg = (p[P.GROUND_Y] - oy) / dy
+                    if tg > 0.0:
+                        light = p[P.SUN_UP]
+                        gr = p[P.GROUND] * (light * p[P.SUN_COL] + p[P.AMB_COL])
+                        gg = p[P.GROUND + 1] * (light * p[P.SUN_COL + 1] + p[P.AMB_COL + 1])
+                        gb = p[P.GROUND + 2] * (light * p[P.SUN_COL + 2] + p[P.AMB_COL + 2])
+                        f = math.exp(tg * p[P.HAZE_K])
+                        r = p[P.HAZE_COL] + (gr - p[P.HAZE_COL]) * f
+                        g = p[P.HAZE_COL + 1] + (gg - p[P.HAZE_COL + 1]) * f
+                        b = p[P.HAZE_COL + 2] + (gb - p[P.HAZE_COL + 2]) * f
+            else:
+                t = t_hit[i]
+                nx, ny, nz = normals[i, 0], normals[i, 1], normals[i, 2]
+                ndd = nx * dx + ny * dy + nz * dz
+                if ndd > 0.0:  # turn the normal towards the viewer
+                    nx, ny, nz, ndd = -nx, -ny, -nz, -ndd
+                px, py, pz = ox + dx * t, oy + dy * t, oz + dz * t
+                mat = material[tri]
+                footprint = t * p[P.PIXEL_ANGLE]
+                tex = tri_tex[tri]
+                if tex >= 0:
+                    b1, b2 = uvs[i, 0], uvs[i, 1]
+                    b0 = np.float32(1.0) - b1 - b2
+                    s = b0 * tri_uv[tri, 0, 0] + b1 * tri_uv[tri, 1, 0] + b2 * tri_uv[tri, 2, 0]
+                    tt = b0 * tri_uv[tri, 0, 1] + b1 * tri_uv[tri, 1, 1] + b2 * tri_uv[tri, 2, 1]
+                    # the pixel's footprint on the surface grows as it is seen at a grazing angle
+                    slant = max(-ndd, np.float32(0.2))
+                    lod = math.log2(max(footprint / slant, np.float32(1e-6))) + tri_density[tri]
+                    r, g, b = _texture(tex, s, tt, lod, texels, levels, n_levels)
+                    r *= tex_factor[tex, 0]
+                    g *= tex_factor[tex, 1]
+                    b *= tex_factor[tex, 2]
+                else:
+                    r, g, b = color[tri, 0], color[tri, 1], color[tri, 2]
+                # the procedural patterns stand in for detail an untextured model lacks; a texture
+                # (a photographed facade, say) has its own
+                if tex < 0 and mat == _FACADE and abs(ny) < 0.3:
+                    # window rows on vertical walls: position along the wall (perpendicular to the
+                    # normal, symmetric in its sign) in window pitches, and up it in storeys
+                    fs = (px * nz - pz * nx) * p[P.INV_WINDOW]
+                    fs -= np.floor(fs)
+                    fy = py * p[P.INV_FLOOR]
+                    fy -= np.floor(fy)
+                    window = fs > 0.2 and fs < 0.8 and fy > 0.3 and fy < 0.8 and py > 2.2
+                    # blend towards the pattern's mean where a window is smaller than a pixel (no moire)
+                    fade = min(max((footprint - np.float32(0.35)) / np.float32(0.9), np.float32(0.0)), np.float32(1.0))
+                    shop = np.float32(0.7) if py < 2.2 else np.float32(1.0)
+                    cov, rest = np.float32(0.3), np.float32(0.7)
+                    gr, gg, gb = p[P.WINDOW], p[P.WINDOW + 1], p[P.WINDOW + 2]
+                    if window:
+                        r = (gr + rest * (r - gr) * fade) * shop
+                        g = (gg + rest * (g - gg) * fade) * shop
+                        b = (gb + rest * (b - gb) * fade) * shop
+                    else:
+                        r = (r + cov * (gr - r) * fade) * shop
+                        g = (g + cov * (gg - g) * fade) * shop
+                        b = (b + cov * (gb - b) * fade) * shop
+                elif tex < 0 and (mat == _GRASS or mat == _FOLIAGE):
+                    # periods of 100 m and more only: finer patterns alias at aerial distances
+                    f = np.float32(1.0) + np.float32(0.16) * _wave(px * np.float32(0.045) + _wave(pz * np.float32(0.031))) \
+                        * _wave(pz * np.float32(0.052) + np.float32(0.7) * _wave(px * np.float32(0.027)))
+                    r *= f
+                    g *= f
+                    b *= f
+                cos_sun = nx * p[P.SUN] + ny * p[P.SUN + 1] + nz * p[P.SUN + 2]
+                direct = cos_sun if (cos_sun > 0.0 and vis[i] != 0) else np.float32(0.0)
+                amb = ny * np.float32(0.45) + np.float32(0.55)  # hemispherical sky light
+                lr = r * (direct * p[P.SUN_COL] + amb * p[P.AMB_COL])
+                lg = g * (direct * p[P.SUN_COL + 1] + amb * p[P.AMB_COL + 1])
+                lb = b * (direct * p[P.SUN_COL + 2] + amb * p[P.AMB_COL + 2])
+                if mat == _WATER:
+                    cos_i = min(max(-ndd, np.float32(0.0)), np.float32(1.0))
+                    fres = np.float32(0.02) + np.float32(0.98) * _ipow(np.float32(1.0) - cos_i, 5)
+                    rx, ry, rz = dx + 2 * cos_i * nx, dy + 2 * cos_i * ny, dz + 2 * cos_i * nz
+                    sr, sg, sb = _sky(rx, ry, rz, p)
+                    gl = min(max(rx * p[P.SUN] + ry * p[P.SUN + 1] + rz * p[P.SUN + 2], np.float32(0.0)), np.float32(1.0))
+                    gl = np.float32(1.5) * _ipow(gl, 300)
+                    lr = lr * (1 - fres) + sr * fres + gl * p[P.SUN_RAW]
+                    lg = lg * (1 - fres) + sg * fres + gl * p[P.SUN_RAW + 1]
+                    lb = lb * (1 - fres) + sb * fres + gl * p[P.SUN_RAW + 2]
+                elif mat == _METAL and direct > 0.0:
+                    k = np.float32(2.0) * ndd
+                    rx, ry, rz = dx - k * nx, dy - k * ny, dz - k * nz
+                    sp = min(max(rx * p[P.SUN] + ry * p[P.SUN + 1] + rz * p[P.SUN + 2], np.float32(0.0)), np.float32(1.0))
+                    sp = np.float32(0.5) * _ipow(sp, 40)
+                    lr += sp * p[P.SUN_COL]
+                    lg += sp * p[P.SUN_COL + 1]
+                    lb += sp * p[P.SUN_COL + 2]
+                f = math.exp(t * p[P.HAZE_K])
+                r, g, b = (p[P.HAZE_COL] + (lr - p[P.HAZE_COL]) * f, p[P.HAZE_COL + 1] + (lg - p[P.HAZE_COL + 1]) * f,
+                        p[P.HAZE_COL + 2] + (lb - p[P.HAZE_COL + 2]) * f)
             if to_u8:
                 out_u8[i, 0] = _code(r)
                 out_u8[i, 1] = _code(g)
@@ -339,25 +353,16 @@ try:
 
     # --- shadows ---------------------------------------------------------------------------------
 
-    @_jit
-    def _faces_sun(i, rays, prim, normals, sun):
-        if prim[i] < 0:
-            return False
-        nx, ny, nz = normals[i, 0], normals[i, 1], normals[i, 2]
-        if nx * rays[i, 3] + ny * rays[i, 4] + nz * rays[i, 5] > 0.0:
-            nx, ny, nz = -nx, -ny, -nz
-        return nx * sun[0] + ny * sun[1] + nz * sun[2] > 0.0
+    # The loops below are serial (they compact rays into a list) and call helpers with scalars
+    # only: a compiled helper that takes arrays is called with reference counting on each of
+    # them, which costs more per pixel than the work (measured 8x on the edge pass).
 
-    @_jit
-    def _put_ray(k, i, rays, t_hit, sun, out_rays, out_index):
-        t = t_hit[i]
-        out_rays[k, 0] = rays[i, 0] + rays[i, 3] * t
-        out_rays[k, 1] = rays[i, 1] + rays[i, 4] * t
-        out_rays[k, 2] = rays[i, 2] + rays[i, 5] * t
-        out_rays[k, 3] = sun[0]
-        out_rays[k, 4] = sun[1]
-        out_rays[k, 5] = sun[2]
-        out_index[k] = i
+    @_ijit
+    def _faces(nx, ny, nz, dx, dy, dz, sx, sy, sz):
+        """Does the surface with normal n, seen along d, face the sun s (n turned to the viewer)?"""
+        if nx * dx + ny * dy + nz * dz > 0.0:
+            nx, ny, nz = -nx, -ny, -nz
+        return nx * sx + ny * sy + nz * sz > 0.0
 
     @_jit
     def shadow_rays(rays, t_hit, prim, normals, sun, width, out_rays, out_index, vis):
@@ -369,15 +374,24 @@ try:
         ``out_rays`` (N, 6) and their indices into ``out_index``, marks them 1 in ``vis`` (0
         for hits turned away from the sun and misses); returns how many there are.
         """
+        sx, sy, sz = sun[0], sun[1], sun[2]
         k = 0
         for i in range(len(t_hit)):
             vis[i] = 0
-            if not _faces_sun(i, rays, prim, normals, sun):
+            if prim[i] < 0 or not _faces(normals[i, 0], normals[i, 1], normals[i, 2], rays[i, 3], rays[i, 4],
+                                         rays[i, 5], sx, sy, sz):
                 continue
             if width > 0 and ((i // width) + (i % width)) % 2 == 1:
                 vis[i] = 2
                 continue
-            _put_ray(k, i, rays, t_hit, sun, out_rays, out_index)
+            t = t_hit[i]
+            out_rays[k, 0] = rays[i, 0] + rays[i, 3] * t
+            out_rays[k, 1] = rays[i, 1] + rays[i, 4] * t
+            out_rays[k, 2] = rays[i, 2] + rays[i, 5] * t
+            out_rays[k, 3] = sx
+            out_rays[k, 4] = sy
+            out_rays[k, 5] = sz
+            out_index[k] = i
             vis[i] = 1
             k += 1
         return k
@@ -387,19 +401,23 @@ try:
         """Settle the pixels :func:`shadow_rays` left pending (``vis`` 2) from their four
         checkerboard neighbours, after those were tested (``vis`` 1 lit, 3 blocked, see
         :func:`apply_occlusion`): where every neighbour inside the image lies on the same
-        object, faces the same way (normals within 11°) at a depth within 5 % and was tested
-        with one answer, the pixel takes that answer; a ray is gathered for every other
-        one (returns how many). Shadow edges, object edges and creases so keep their own
-        rays; only the insides of lit or shadowed surfaces are filled in.
+        triangle, or on the same object facing the same way (normals within 11°) at a depth
+        within 5 %, and was tested with one answer, the pixel takes that answer; a ray is
+        gathered for every other one (returns how many). Shadow edges, object edges and
+        creases so keep their own rays; only the insides of lit or shadowed surfaces are
+        filled in.
         """
+        sx, sy, sz = sun[0], sun[1], sun[2]
         n = len(t_hit)
         height = n // width
+        near = np.float32(0.05)
         k = 0
         for i in range(n):
             if vis[i] != 2:
                 continue
             row = i // width
             col = i - row * width
+            tri = prim[i]
             answer = -1
             agree = True
             for step in range(4):
@@ -420,24 +438,30 @@ try:
                         continue
                     j = i + width
                 v = vis[j]
-                if v != 1 and v != 3:
-                    agree = False
-                    break
-                if answer >= 0 and v != answer:
+                if (v != 1 and v != 3) or (answer >= 0 and v != answer):
                     agree = False
                     break
                 answer = v
-                if obj[prim[j]] != obj[prim[i]]:
+                if prim[j] == tri:
+                    continue
+                if obj[prim[j]] != obj[tri]:
                     agree = False
                     break
                 dot = normals[i, 0] * normals[j, 0] + normals[i, 1] * normals[j, 1] + normals[i, 2] * normals[j, 2]
-                if abs(dot) < 0.98 or abs(t_hit[i] - t_hit[j]) > np.float32(0.05) * t_hit[i]:
+                if abs(dot) < 0.98 or abs(t_hit[i] - t_hit[j]) > near * t_hit[i]:
                     agree = False
                     break
             if agree and answer >= 0:
                 vis[i] = 4 if answer == 1 else 5  # settled lit / shadowed, told apart from tested
                 continue
-            _put_ray(k, i, rays, t_hit, sun, out_rays, out_index)
+            t = t_hit[i]
+            out_rays[k, 0] = rays[i, 0] + rays[i, 3] * t
+            out_rays[k, 1] = rays[i, 1] + rays[i, 4] * t
+            out_rays[k, 2] = rays[i, 2] + rays[i, 5] * t
+            out_rays[k, 3] = sx
+            out_rays[k, 4] = sy
+            out_rays[k, 5] = sz
+            out_index[k] = i
             vis[i] = 1
             k += 1
         return k
@@ -452,12 +476,14 @@ try:
         where the centre's sun visibility agrees with its four neighbours on that object,
         takes the centre's answer; every other sun-facing sample gets a ray. Returns how
         many rays; ``vis`` gets 1 for rays and settled-lit samples, 0 otherwise."""
+        sx, sy, sz = sun[0], sun[1], sun[2]
         n = len(t_hit)
         height = len(c_t) // width
         k = 0
         for j in range(n):
             vis[j] = 0
-            if not _faces_sun(j, rays, prim, normals, sun):
+            if prim[j] < 0 or not _faces(normals[j, 0], normals[j, 1], normals[j, 2], rays[j, 3], rays[j, 4],
+                                         rays[j, 5], sx, sy, sz):
                 continue
             i = pixels[j // n_s]
             settled = False
@@ -482,17 +508,17 @@ try:
             if settled:
                 vis[j] = c_lit[i]
                 continue
-            _put_ray(k, j, rays, t_hit, sun, out_rays, out_index)
+            t = t_hit[j]
+            out_rays[k, 0] = rays[j, 0] + rays[j, 3] * t
+            out_rays[k, 1] = rays[j, 1] + rays[j, 4] * t
+            out_rays[k, 2] = rays[j, 2] + rays[j, 5] * t
+            out_rays[k, 3] = sx
+            out_rays[k, 4] = sy
+            out_rays[k, 5] = sz
+            out_index[k] = j
             vis[j] = 1
             k += 1
         return k
-
-    @_jit
-    def finish_visibility(vis):
-        """``vis`` to 1 where the sun is seen and 0 elsewhere (from the codes above)."""
-        for i in range(len(vis)):
-            v = vis[i]
-            vis[i] = 1 if (v == 1 or v == 4) else 0
 
     @_jit
     def apply_occlusion(vis, index, blocked, mark):
@@ -504,27 +530,58 @@ try:
     # --- adaptive supersampling ------------------------------------------------------------------
 
     @_jit
-    def find_edges(h, w, obj, t_hit, normals, vis, out_pixels):
+    def _contrasting(lin, i, j, contrast):
+        """Do the colours of rays ``i`` and ``j`` differ by more than ``contrast`` in some
+        channel on a gamma-2 scale (a cheap stand-in for sRGB's curve)?"""
+        for c in range(3):
+            a = math.sqrt(max(lin[i, c], np.float32(0.0)))
+            b = math.sqrt(max(lin[j, c], np.float32(0.0)))
+            if abs(a - b) > contrast:
+                return True
+        return False
+
+    @_jit
+    def find_edges(h, w, obj, prim, t_hit, normals, vis, lin, contrast, out_pixels):
         """Pixels on an edge of the image: where the object, the surface orientation, the
-        sun's visibility or the depth (by more than 10 %) change to a 4-neighbour. Writes
-        their flat indices into ``out_pixels`` in increasing order; returns their number."""
-        flag = np.zeros(h * w, np.uint8)
-        for y in range(h):
-            for x in range(w):
-                i = y * w + x
-                for j in (i + 1 if x + 1 < w else -1, i + w if y + 1 < h else -1):
-                    if j < 0:
+        sun's visibility or the depth (by more than 10 %) change to a 4-neighbour, and (with
+        ``contrast`` > 0) the two colours ``lin`` (N, 3, linear) differ by more than
+        ``contrast`` in some channel on a gamma-2 scale (an edge between two nearly equal
+        colours shows no staircase worth its rays). Neighbours on one triangle are never an
+        edge (one plane, one sun). Writes their flat indices into ``out_pixels`` in
+        increasing order; returns their number."""
+        n = h * w
+        flag = np.zeros(n, np.uint8)
+        lim = np.float32(0.1)
+        for i in range(n):
+            x = i % w
+            for step in range(2):
+                if step == 0:
+                    if x + 1 >= w:
                         continue
-                    edge = obj[i] != obj[j] or vis[i] != vis[j]
-                    if not edge and obj[i] >= 0:
-                        dot = normals[i, 0] * normals[j, 0] + normals[i, 1] * normals[j, 1] + normals[i, 2] * normals[j, 2]
-                        ti, tj = t_hit[i], t_hit[j]
-                        edge = abs(dot) < 0.95 or abs(ti - tj) > np.float32(0.1) * min(ti, tj)
-                    if edge:
-                        flag[i] = 1
-                        flag[j] = 1
+                    j = i + 1
+                else:
+                    j = i + w
+                    if j >= n:
+                        continue
+                if vis[i] != vis[j]:
+                    edge = True
+                elif prim[i] == prim[j]:
+                    continue
+                elif obj[i] != obj[j]:
+                    edge = True
+                elif obj[i] < 0:
+                    continue
+                else:
+                    dot = normals[i, 0] * normals[j, 0] + normals[i, 1] * normals[j, 1] + normals[i, 2] * normals[j, 2]
+                    ti, tj = t_hit[i], t_hit[j]
+                    edge = abs(dot) < np.float32(0.95) or abs(ti - tj) > lim * min(ti, tj)
+                if edge and contrast > 0.0:
+                    edge = _contrasting(lin, i, j, contrast)
+                if edge:
+                    flag[i] = 1
+                    flag[j] = 1
         k = 0
-        for i in range(h * w):
+        for i in range(n):
             if flag[i]:
                 out_pixels[k] = i
                 k += 1

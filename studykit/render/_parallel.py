@@ -82,8 +82,13 @@ def _exit_with_parent() -> None:
 def _init_worker(scene_bytes: bytes) -> None:
     import numba
 
+    from ._shade import set_cast_threads
+
     _exit_with_parent()
+    # one thread per worker for both the shading kernels and open3d's casts: the workers
+    # already fill the cores, more threads would only contend for them
     numba.set_num_threads(1)
+    set_cast_threads(1)
     _WORKER_SCENE[:] = [pickle.loads(scene_bytes)]
 
 

@@ -148,6 +148,36 @@ def _scratch(name: str, shape: tuple[int, ...], tag=None, dtype=np.float32) -> t
     return arr, fresh
 
 
+# Threads open3d casts one call's rays on (0: every core). A frame worker sets 1 (see
+# _parallel): a clip's parallelism is across frames, and two workers that each cast on every
+# core would run four threads on two cores (measured: more CPU per frame, none gained).
+_CAST_THREADS = [0]
+
+
+def set_cast_threads(n: int) -> None:
+    """Threads of this process's ray casts (0: open3d's default, every core)."""
+    _CAST_THREADS[0] = max(0, int(n))
+
+
+def cast(scene: Scene, rays: np.ndarray) -> dict[str, np.ndarray]:
+    """:meth:`Scene.cast_raw` of a contiguous (N, 6) float32 ray buffer, on this process's
+    cast threads (:func:`set_cast_threads`); the same answers on any number of threads."""
+    import open3d as o3d
+
+    t = o3d.core.Tensor.from_numpy(np.ascontiguousarray(rays, np.float32))
+    ans = scene.raycaster.cast_rays(t, nthreads=_CAST_THREADS[0])
+    return {k: ans[k].numpy() for k in ("t_hit", "primitive_ids", "primitive_normals", "primitive_uvs")}
+
+
+def occluded(scene: Scene, rays: np.ndarray, tnear: float, tfar: float) -> np.ndarray:
+    """(N,) uint8, nonzero where the ray (N, 6) meets the scene between ``tnear`` and
+    ``tfar``: open3d's answer as it is (no bool copy), on this process's cast threads."""
+    import open3d as o3d
+
+    t = o3d.core.Tensor.from_numpy(np.ascontiguousarray(rays, np.float32))
+    return scene.raycaster.test_occlusions(t, tnear=float(tnear), tfar=float(tfar), nthreads=_CAST_THREADS[0]).numpy()
+
+
 _NO_U8 = np.zeros((0, 3), np.uint8)
 _NO_LIN = np.zeros((0, 3), np.float32)
 
@@ -185,7 +215,7 @@ def trace(scene: Scene, rays: np.ndarray, look: Look, shadows: bool = True, pixe
     surface away from a shadow edge take its answer (:func:`_kernels.subsample_shadow_rays`).
     """
     tab = _tables(scene)
-    ans = scene.cast_raw(rays)
+    ans = cast(scene, rays)
     t = ans["t_hit"]
     # open3d's invalid id 2**32 - 1 reads as -1 in int32, which indexes the tables' last row
     prim = ans["primitive_ids"].view(np.int32)
@@ -206,9 +236,9 @@ def trace(scene: Scene, rays: np.ndarray, look: Look, shadows: bool = True, pixe
         out_u8, out_lin = _NO_U8, np.empty((n, 3), np.float32)
     else:
         out_u8, out_lin = np.empty((n, 3), np.uint8), _NO_LIN
-    K.shade(rays, t, prim, normals, uvs, lit, p, tab.color, tab.material, a.triangle_texture, a.triangle_uv,
-            a.density, a.factors, a.texels, a.levels, a.n_levels, out_u8, out_lin)
-    ids = np.take(tab.object, prim)
+    ids = np.empty(n, np.int32)
+    K.shade(rays, t, prim, normals, uvs, lit, p, tab.color, tab.material, tab.object, a.triangle_texture,
+            a.triangle_uv, a.density, a.factors, a.texels, a.levels, a.n_levels, out_u8, out_lin, ids)
     return Trace(out_u8, out_lin, ids, t, normals, lit, prim)
 
 
@@ -223,12 +253,11 @@ def _shadows(scene: Scene, tab: _Tables, rays, t, prim, normals, sun, bias_m: fl
     tfar = tab.height_m / float(sun[1]) + 1.0 if sun[1] > 1e-3 else math.inf
     k = K.shadow_rays(rays, t, prim, normals, sun, width, buf, index, lit)
     if k:
-        K.apply_occlusion(lit, index[:k], scene.occluded_raw(buf[:k], tnear=bias_m, tfar=tfar), 3)
+        K.apply_occlusion(lit, index[:k], occluded(scene, buf[:k], bias_m, tfar), 3)
     if width > 0:
         k = K.shadow_rays_between(rays, t, prim, tab.object, normals, sun, width, buf, index, lit)
         if k:
-            K.apply_occlusion(lit, index[:k], scene.occluded_raw(buf[:k], tnear=bias_m, tfar=tfar), 3)
-    K.finish_visibility(lit)
+            K.apply_occlusion(lit, index[:k], occluded(scene, buf[:k], bias_m, tfar), 3)
 
 
 def _subsample_shadows(scene: Scene, tab: _Tables, rays, t, prim, normals, sun, bias_m: float, lit, scratch: str,
@@ -241,7 +270,7 @@ def _subsample_shadows(scene: Scene, tab: _Tables, rays, t, prim, normals, sun, 
     k = K.subsample_shadow_rays(rays, t, prim, tab.object, normals, sun, pixels, n_s, parent.t, parent.prim,
                                 parent.normals, parent.lit, width, buf, index, lit)
     if k:
-        K.apply_occlusion(lit, index[:k], scene.occluded_raw(buf[:k], tnear=bias_m, tfar=tfar), 0)
+        K.apply_occlusion(lit, index[:k], occluded(scene, buf[:k], bias_m, tfar), 0)
 
 
 def shade_ray_buffer(
@@ -292,9 +321,9 @@ def sky_color(directions: np.ndarray, look: Look) -> np.ndarray:
     n = len(d)
     K.shade(rays, np.full(n, np.inf, np.float32), np.full(n, -1, np.int32), np.zeros((n, 3), np.float32),
             np.zeros((n, 2), np.float32), np.ones(n, np.uint8), p, _SKY_COLOR, np.zeros(1, np.uint8),
-            np.full(1, -1, np.int32), np.zeros((1, 3, 2), np.float32), np.zeros(1, np.float32),
-            np.ones((1, 3), np.float32), np.zeros(3, np.uint8), np.zeros((1, 16, 3), np.int64),
-            np.ones(1, np.int64), out, _NO_LIN)
+            np.full(1, -1, np.int32), np.full(1, -1, np.int32), np.zeros((1, 3, 2), np.float32),
+            np.zeros(1, np.float32), np.ones((1, 3), np.float32), np.zeros(3, np.uint8),
+            np.zeros((1, 16, 3), np.int64), np.ones(1, np.int64), out, _NO_LIN, np.empty(n, np.int32))
     return out
 
 

@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from studykit.errors import RenderError
 from studykit.render import Camera, Look, iter_frames, linear_trajectory, render_camera
 from studykit.render import _kernels as K
+from studykit.render._camera import ADAPTIVE_CONTRAST
 from studykit.render._shade import trace
 
 W, H = 160, 90
@@ -72,7 +73,7 @@ def test_adaptive_casts_far_fewer_rays_than_two_by_two(small_city):
     rays = cam.ray_buffer(1)
     tr = trace(small_city, rays, Look(), True, FOV / H, True, linear=True, width=W)
     pixels = np.empty(W * H, np.int64)
-    m = K.find_edges(H, W, tr.ids, tr.t, tr.normals, tr.lit, pixels)
+    m = K.find_edges(H, W, tr.ids, tr.prim, tr.t, tr.normals, tr.lit, tr.linear, ADAPTIVE_CONTRAST, pixels)
     extra = m * 4  # rays of the rotated grid on each edge pixel
     assert 0 < extra < 3 * W * H  # 2 x 2 supersampling casts 3 extra rays on every pixel
     assert np.all(np.diff(pixels[:m]) > 0)
@@ -85,7 +86,7 @@ def test_subsamples_inherit_shadows_only_where_a_ray_would_agree(small_city):
     cam = Camera([-250.0, 90.0, -250.0], math.radians(45), math.radians(-25), FOV, (320, 180))
     tr = trace(small_city, cam.ray_buffer(1), look, True, FOV / 180, True, linear=True, width=320)
     pixels = np.empty(320 * 180, np.int64)
-    m = K.find_edges(180, 320, tr.ids, tr.t, tr.normals, tr.lit, pixels)
+    m = K.find_edges(180, 320, tr.ids, tr.prim, tr.t, tr.normals, tr.lit, tr.linear, 0.0, pixels)
     pixels = pixels[:m]
     sub = np.empty((m * 4, 6), np.float32)
     f, up, right = cam.axes()
