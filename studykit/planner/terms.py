@@ -77,9 +77,11 @@ def framing_cost(p_view, v_desired):
     if _is_casadi(p_view, v_desired):
         import casadi as ca
 
-        a = p_view / ca.norm_2(p_view)
-        b = v_desired / ca.norm_2(v_desired)
-        return ca.sumsqr(a - b)
+        # the same value as below, as 2 − 2 cos(angle) of two unit vectors: one square root
+        # instead of two norms and six divisions, which makes the optimiser's Hessian of the
+        # framing term cheaper to evaluate
+        cos = ca.dot(p_view, v_desired) / ca.sqrt(ca.sumsqr(p_view) * ca.sumsqr(v_desired))
+        return 2.0 - 2.0 * cos
     a = np.asarray(p_view, float)
     b = np.asarray(v_desired, float)
     a = a / np.linalg.norm(a, axis=-1, keepdims=True)
@@ -98,15 +100,15 @@ def cylinder_plane_distances(p_view, radius, height, pitch, normals):
         import casadi as ca
 
         sp, cp = ca.sin(pitch), ca.cos(pitch)
-        axis = ca.vertcat(sp, cp, 0)
-        out = []
         rows = [[normals[k][j] if isinstance(normals, list) else normals[k, j] for j in range(3)] for k in range(4)]
-        horiz = [ca.sqrt((n[0] * cp - n[1] * sp) ** 2 + n[2] ** 2 + _EPS_HORIZONTAL**2) for n in rows]
-        for sign in (1.0, -1.0):
-            rim = p_view + sign * height / 2 * axis
-            for n, hz in zip(rows, horiz):
-                out.append(n[0] * rim[0] + n[1] * rim[1] + n[2] * rim[2] - radius * hz)
-        return ca.vertcat(*out)
+        # n · (p ± h/2 e_v) − r ‖n_h‖ = (n · p − r ‖n_h‖) ± h/2 (n · e_v): each plane's centre
+        # distance and axis reach once, for both rims
+        centre, reach = [], []
+        for n in rows:
+            hz = ca.sqrt((n[0] * cp - n[1] * sp) ** 2 + n[2] ** 2 + _EPS_HORIZONTAL**2)
+            centre.append(n[0] * p_view[0] + n[1] * p_view[1] + n[2] * p_view[2] - radius * hz)
+            reach.append(height / 2 * (n[0] * sp + n[1] * cp))
+        return ca.vertcat(*[c + r for c, r in zip(centre, reach)], *[c - r for c, r in zip(centre, reach)])
     normals = np.asarray(normals, float)
     p = np.asarray(p_view, float)
     sp, cp = np.sin(pitch), np.cos(pitch)
@@ -126,8 +128,8 @@ def visibility_cost(p_view, radius, height, pitch, normals):
     if _is_casadi(p_view, radius, height, pitch):
         import casadi as ca
 
-        rho = ca.norm_2(p_view)
-        pen = ca.sumsqr(ca.fmax(0, -d / rho))
+        # Σ max(0, −d/ρ)² = Σ max(0, −d)² / ρ² (ρ > 0): no square root, one division
+        pen = ca.sumsqr(ca.fmax(0, -d)) / ca.sumsqr(p_view)
         return ca.if_else(p_view[0] > 0, pen, 0)
     p = np.asarray(p_view, float)
     rho = np.linalg.norm(p, axis=-1)

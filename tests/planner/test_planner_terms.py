@@ -194,6 +194,49 @@ def test_visibility_term_casadi_matches_numpy():
     assert sym == pytest.approx(num, rel=1e-12)
 
 
+_coord = st.floats(-30.0, 30.0, allow_nan=False)
+
+
+def _casadi_value_and_gradient(fn, pv, *args):
+    """``fn`` on a CasADi symbol for ``p_view``: its value and gradient at ``pv`` (3,)."""
+    ca = pytest.importorskip("casadi")
+    x = ca.SX.sym("p", 3)
+    expr = fn(x, *args)
+    f = ca.Function("f", [x], [expr, ca.gradient(expr, x)])
+    value, grad = f(pv)
+    return float(value), np.asarray(grad).ravel()
+
+
+def _numeric_gradient(fn, pv, *args, h=1e-6):
+    return np.array([(fn(pv + h * e, *args) - fn(pv - h * e, *args)) / (2 * h) for e in np.eye(3)])
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(1.0, 60.0), _coord, _coord, st.floats(0.5, 2.0), st.floats(-0.6, 0.6), st.floats(-0.6, 0.6))
+def test_framing_term_casadi_value_and_gradient_match_numpy(x, y, z, vx, vy, vz):
+    # the solver's expression (2 − 2 cos) and the metrics' (difference of unit vectors) are the
+    # same function: values to rounding, gradients to finite-difference accuracy
+    pv, vd = np.array([x, y, z]), np.array([vx, vy, vz])
+    value, grad = _casadi_value_and_gradient(lambda p: terms.framing_cost(p, vd), pv)
+    assert value == pytest.approx(float(terms.framing_cost(pv, vd)), rel=1e-9, abs=1e-14)
+    num = _numeric_gradient(lambda p: float(terms.framing_cost(p, vd)), pv)
+    np.testing.assert_allclose(grad, num, rtol=1e-5, atol=1e-9)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(1.0, 60.0), _coord, _coord, st.floats(0.2, 6.0), st.floats(0.5, 40.0), st.floats(-1.2, 0.5))
+def test_visibility_term_casadi_value_and_gradient_match_numpy(x, y, z, r, h, pitch):
+    normals = terms.safe_frame_normals(FOV, ASPECT, 0.05)
+    pv = np.array([x, y, z])
+    ca = pytest.importorskip("casadi")
+    value, grad = _casadi_value_and_gradient(lambda p: terms.visibility_cost(p, ca.DM(r), ca.DM(h), ca.DM(pitch), ca.DM(normals)), pv)
+    num_value = float(terms.visibility_cost(pv, r, h, pitch, normals))
+    assert value == pytest.approx(num_value, rel=1e-9, abs=1e-14)
+    num = _numeric_gradient(lambda p: float(terms.visibility_cost(p, r, h, pitch, normals)), pv)
+    # the penalty is C1 (a squared hinge), so central differences are exact to O(h) at a kink
+    np.testing.assert_allclose(grad, num, rtol=1e-4, atol=1e-6 * max(1.0, np.abs(num).max()))
+
+
 def test_view_orientation_for_a_direction_is_exact():
     target_dir = geometry.forward(1.1, -0.4)
     want = geometry.unproject(-1 / 3, 1 / 3, FOV, ASPECT)
