@@ -415,6 +415,10 @@ def get_problem(spec: ProblemSpec, N: int, capacity: int, options) -> BuiltProbl
             warm = {**opts, "ipopt": {
                 **opts["ipopt"], "mu_strategy": "monotone", "mu_init": options.warm_mu_init, "tol": options.warm_tol,
                 "bound_push": push, "bound_frac": push, "slack_bound_push": push, "slack_bound_frac": push,
+                # stop at the first iterate whose constraints hold to 10 × constr_viol_tol once
+                # the objective has settled (options.warm_objective_change)
+                "acceptable_iter": 1, "acceptable_tol": 0.1, "acceptable_compl_inf_tol": 1e-2,
+                "acceptable_constr_viol_tol": 10 * options.constr_viol_tol, "acceptable_obj_change_tol": options.warm_objective_change,
             }}
         try:
             prob = BuiltProblem(spec, N, capacity, options.solver, opts, key, midpoints=options.midpoint_limits, warm_opts=warm)
