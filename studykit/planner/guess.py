@@ -53,7 +53,7 @@ def orientation_reference(inst, theta: np.ndarray, positions: np.ndarray):
     ``theta`` (M,) and camera ``positions`` (M, 3)."""
     r = inst.reference(theta)
     channels = {name: r[:, i] for i, name in enumerate(inst.spec.channels)}
-    return inst.method.orientation(channels, positions)
+    return inst.method.guess_orientation(inst, channels, positions)
 
 
 def _angle_chain(values: np.ndarray, t: np.ndarray) -> np.ndarray:

@@ -78,6 +78,12 @@ class Method:
         ``positions`` (M, 3)."""
         raise PlannerArgumentError(f"method {self.name!r} does not define its initial orientation")
 
+    def guess_orientation(self, inst, ref: dict[str, np.ndarray], positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Camera yaw and pitch (rad, (M,) each) of the initial guess at ``positions`` (M, 3)
+        (``inst``: the :class:`~studykit.planner.instance.ProblemInstance`); default
+        :meth:`orientation`. A method whose orientation terms pull apart overrides it."""
+        return self.orientation(ref, positions)
+
     def __repr__(self) -> str:
         return f"<method {self.name!r}>"
 
@@ -152,6 +158,67 @@ class Ours(Method):
 
     def orientation(self, ref, positions):
         return _view_towards(ref, positions, np.stack([ref["vx"], ref["vy"], ref["vz"]], axis=1))
+
+    def guess_orientation(self, inst, ref, positions):
+        """The orientation that puts the target's centre on its screen point, turned (at the
+        stages where that crops the target) to the least weighted framing + visibility cost of
+        the stage: a large target framed on a third often does not fit there, and starting
+        IPOPT from the crop cost it twice the iterations on the example study."""
+        yaw, pitch = self.orientation(ref, positions)
+        o = inst.options
+        weights = (o.w_framing / o.framing_scale_rad**2, o.w_visibility / o.visibility_scale**2)
+        lim = inst.shot.limits
+        half = (0.5 * inst.shot.fov_x, 0.5 * inst.shot.fov_y)
+        return _least_cost_orientation(ref, positions, yaw, pitch, inst.normals, weights, half, (lim.gimbal_pitch_min, lim.gimbal_pitch_max))
+
+
+def _stage_costs(ref, positions, yaw, pitch, normals, weights):
+    """Weighted framing + visibility cost (M, G) of yaw/pitch candidates (M, G) at ``positions`` (M, 3)."""
+    from .. import geometry
+
+    target = np.stack([ref["px"], ref["py"], ref["pz"]], axis=1)[:, None, :]
+    view = np.stack([ref["vx"], ref["vy"], ref["vz"]], axis=1)[:, None, :]
+    pv = geometry.world_to_view(np.broadcast_to(target, yaw.shape + (3,)), positions[:, None, :], yaw, pitch)
+    cf = terms.framing_cost(pv, np.broadcast_to(view, pv.shape))
+    cv = terms.visibility_cost(pv, ref["radius"][:, None], ref["height"][:, None], pitch, normals)
+    return weights[0] * cf + weights[1] * cv
+
+
+_TURN_GAIN = 0.1  # a stage's turn is kept when it leaves at most this share of the stage's cost
+
+
+def _least_cost_orientation(ref, positions, yaw, pitch, normals, weights, half, pitch_range, n: int = 9, rounds: int = 4):
+    """``(yaw, pitch)`` (M,) minimising :func:`_stage_costs` per stage: from the given
+    orientation, an ``n`` × ``n`` grid of turns within the half fields of view ``half``
+    (yaw, pitch) rad, shrunk around the best each round; stages without a crop keep theirs."""
+    yaw, pitch = np.array(yaw, float), np.array(pitch, float)
+    lo, hi = pitch_range
+    crop = _stage_costs(ref, positions, yaw[:, None], pitch[:, None], normals, (0.0, weights[1]))[:, 0]
+    todo = np.flatnonzero(crop > 0.0)
+    if not len(todo):
+        return yaw, pitch
+    sub = {k: v[todo] for k, v in ref.items()}
+    pos, y, p = positions[todo], yaw[todo], pitch[todo]
+    best = first = _stage_costs(sub, pos, y[:, None], p[:, None], normals, weights)[:, 0]
+    step = np.array(half, float)
+    grid = np.linspace(-1.0, 1.0, n)
+    dy, dp = (g.ravel() for g in np.meshgrid(grid, grid, indexing="ij"))
+    for _ in range(rounds):
+        cy = y[:, None] + step[0] * dy[None, :]
+        cp = np.clip(p[:, None] + step[1] * dp[None, :], lo, hi)
+        cost = _stage_costs(sub, pos, cy, cp, normals, weights)
+        k = np.argmin(cost, axis=1)
+        rows = np.arange(len(todo))
+        better = cost[rows, k] < best
+        y = np.where(better, cy[rows, k], y)
+        p = np.where(better, cp[rows, k], p)
+        best = np.minimum(best, cost[rows, k])
+        step = step * 2.0 / (n - 1)
+    # where no turn removes most of the cost the target does not fit from there: the path
+    # itself has to move, and a partial turn only points the solver at another local optimum
+    keep = best <= _TURN_GAIN * first
+    yaw[todo[keep]], pitch[todo[keep]] = y[keep], p[keep]
+    return yaw, pitch
 
 
 @register
