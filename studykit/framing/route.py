@@ -25,7 +25,7 @@ from ..scene import distance as sd
 from ..shot import Shot
 from . import reference
 
-__all__ = ["KeyframeClearance", "check_keyframes", "push_out", "collision_free_via", "path_clearance"]
+__all__ = ["KeyframeClearance", "check_keyframes", "push_out", "collision_free_via", "path_clearance", "path_samples"]
 
 # Sampling of the reference when checking it (m of path per sample).
 _CHECK_STEP_M = 0.5
@@ -106,8 +106,9 @@ def push_out(shot: Shot, scene, clearance_m: float, extra_m: float = 0.5) -> Sho
     return shot.replace(keyframes=kfs)
 
 
-def _spline_samples(shot: Shot, via) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Dense samples of the reference: points (M, 3), their θ (M,), the segment of each."""
+def path_samples(shot: Shot, via=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Dense samples of the reference (every 0.5 m of path): points (M, 3), their θ (M,),
+    the keyframe segment of each."""
     r = reference.route(shot, via)
     spline = reference.path_spline(shot, r)
     theta = np.linspace(0.0, r.length, max(int(r.length / _CHECK_STEP_M), 2 * len(r.points)) + 1)
@@ -117,7 +118,7 @@ def _spline_samples(shot: Shot, via) -> tuple[np.ndarray, np.ndarray, np.ndarray
 
 def path_clearance(shot: Shot, grid: "sd.DistanceGrid", via=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(points (M, 3), grid distance (M,) m, segment (M,))`` along the reference."""
-    pts, _, seg = _spline_samples(shot, via)
+    pts, _, seg = path_samples(shot, via)
     return pts, grid(pts), seg
 
 

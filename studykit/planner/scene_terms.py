@@ -39,7 +39,7 @@ import numpy as np
 from .. import model
 from ..errors import PlanningError
 from ..framing import reference
-from ..framing.route import check_keyframes, collision_free_via, push_out
+from ..framing.route import check_keyframes, collision_free_via, path_samples, push_out
 from ..framing.sampling import dense_samples
 from ..scene import corridor as sd_corridor
 from ..scene import distance as sd
@@ -64,8 +64,11 @@ N_PLANES = 3
 #: Lines of sight per stage (centre, top, bottom, left and right rim) and samples on each.
 N_LINES = 5
 SIGHT_SAMPLES = 4
-# Points scanned per line of sight to place its samples (see _closest_fractions).
+# Points scanned per line of sight to place its samples (see _sight_samples); the lines stop
+# this far (m) beyond the target's radius, the metric's own margin around the target.
 _SIGHT_SCAN = 24
+_SIGHT_STOP_M = 1.0
+_OWN_MARGIN_M = 0.5
 # Surface samples every _SAMPLE_SPACING_M: a surface point is within spacing/√3 of one; a
 # plane covers the samples up to _COVER_M in front of it (sloping terrain: one plane); the
 # corridor planes sit _SAMPLE_PAD_M further out for both. Terrain is sampled this far around the grid.
@@ -77,8 +80,8 @@ _TERRAIN_MARGIN_M = 60.0
 _CORRIDOR_REACH_M = 30.0
 # Re-solves after the exact checks, and the occlusion weight factor on occluded stages.
 _MAX_CLEARANCE_RESOLVES = 3
-_MAX_OCCLUSION_RESOLVES = 2
-_OCCLUSION_BOOST = 8.0
+_MAX_OCCLUSION_RESOLVES = 1
+_OCCLUSION_BOOST = 3.0
 # The occlusion term is left out when the reference path sees the target with no more than
 # this share hidden anywhere and its lines of sight stay this far (m) from the scene.
 _OCCLUDED_SHARE = 0.2
@@ -192,10 +195,8 @@ class SceneExtension(Extension):
         if self.occlusion:
             tgt = reference.target_spline(instance.shot, knots=instance.keyframe_theta)(theta)
             ends, reach = _sight_lines(pos, tgt[:, 0:3], tgt[:, 3], tgt[:, 4], self.delta_m, self.n_lines, np)
-            frac = _closest_fractions(self.scene, pos, np.stack(ends, axis=1), reach, self.n_sight)  # (N+1, L, n)
-            # samples (N+1, L, n, 3) in the order the term reads them
-            smp = pos[:, None, None, :] + (reach[:, None, None, None] * frac[..., None]) * (np.stack(ends, axis=1)[:, :, None, :] - pos[:, None, None, :])
-            tp = sd_corridor.tangent_planes(self.scene, smp.reshape(-1, 3))
+            # samples (N+1, L, n) in the order the term reads them
+            frac, tp = _sight_samples(self.scene, pos, np.stack(ends, axis=1), reach, tgt, self.n_sight)
             out["sight_planes"] = tp.reshape(N + 1, -1)
             out["sight_fractions"] = frac.reshape(N + 1, -1)
             out["target_size"] = tgt[:, 3:5]
@@ -203,64 +204,94 @@ class SceneExtension(Extension):
         return out
 
 
-def _closest_fractions(scene, cams: np.ndarray, ends: np.ndarray, reach: np.ndarray, n: int) -> np.ndarray:
-    """Fractions (S, L, n) of ``reach`` along each line of sight ``cams[k]`` → ``ends[k, l]``
-    at which to linearise the scene's distance: the ``n`` smallest exact distances of
-    ``_SIGHT_SCAN`` evenly spaced points, at least two scan steps apart (so that a wall
-    between two fixed samples is never missed; the term then watches where the geometry is)."""
+def _own(tgt: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """(…,) bool: scene points ``q`` (…, 3) on the target's own cylinder ``tgt`` (…, 5) grown
+    by the metric's own margin (:func:`studykit.metrics.scene.hidden_fraction`): never an occluder."""
+    radial = np.hypot(q[..., 0] - tgt[..., 0], q[..., 2] - tgt[..., 2])
+    return (radial <= tgt[..., 3] + _OWN_MARGIN_M) & (np.abs(q[..., 1] - tgt[..., 1]) <= tgt[..., 4] / 2 + _OWN_MARGIN_M)
+
+
+def _sight_samples(scene, cams: np.ndarray, ends: np.ndarray, reach: np.ndarray, tgt: np.ndarray, n: int):
+    """Where to linearise the scene's distance on each line of sight ``cams[k]`` →
+    ``ends[k, l]``: fractions (S, L, n) of ``reach`` at the ``n`` smallest exact distances of
+    ``_SIGHT_SCAN`` evenly spaced points, at least two scan steps apart (so that a wall between
+    two fixed samples is never missed), and their tangent planes (S, L, n, 4) — inactive where
+    the nearest geometry is the target's own (:func:`_own`)."""
     m = _SIGHT_SCAN
     grid = (np.arange(m) + 0.5) / m
+    S, L = ends.shape[:2]
     pts = cams[:, None, None, :] + (reach[:, None, None, None] * grid[None, None, :, None]) * (ends[:, :, None, :] - cams[:, None, None, :])
-    d = sd.signed_distance(scene, pts.reshape(-1, 3)).reshape(pts.shape[:-1])  # (S, L, m)
-    out = np.empty(d.shape[:2] + (n,))
-    work = d.copy()
+    near = sd.nearest(scene, pts.reshape(-1, 3))
+    d = near.distance.reshape(S, L, m)
+    own = _own(np.broadcast_to(tgt[:, None, None, :], (S, L, m, 5)), near.point.reshape(S, L, m, 3))
+    work = np.where(own, np.inf, d)
+    chosen = np.empty((S, L, n), int)
     idx = np.arange(m)
     for i in range(n):
         j = np.argmin(work, axis=-1)
-        out[..., i] = grid[j]
+        chosen[..., i] = j
         work = np.where(np.abs(idx[None, None, :] - j[..., None]) <= 2, np.inf, work)
-    return np.sort(out, axis=-1)
+    chosen = np.sort(chosen, axis=-1)
+    take = lambda a: np.take_along_axis(a, chosen if a.ndim == 3 else chosen[..., None], axis=2)  # noqa: E731
+    q = take(near.point.reshape(S, L, m, 3))
+    s_pts = take(pts)
+    away = s_pts - q
+    length = np.linalg.norm(away, axis=-1, keepdims=True)
+    nrm = np.where(length > 1e-6, away / np.maximum(length, 1e-12), np.array([0.0, 1.0, 0.0]))
+    nrm = np.where((take(d) < 0)[..., None], -nrm, nrm)  # inside: the distance grows towards the surface
+    planes = np.concatenate([nrm, np.sum(nrm * q, axis=-1, keepdims=True)], axis=-1)
+    planes[take(own)] = [0.0, 0.0, 0.0, -1e3]  # the target itself: d = 1000 m, no cost
+    return grid[chosen], planes
 
 
 def _sight_lines(cam, centre, radius, height, delta, n_lines: int, lib):
-    """End points of the lines of sight from ``cam`` to the target — its centre, the top and
-    the bottom of the part the metric samples, its left and right rims as seen from the camera
-    (``n_lines`` of them, in that order) — and the fraction ``reach`` of each line that stays
-    ``radius + delta`` horizontally short of the target's axis. NumPy ((K, 3) arrays) or CasADi
+    """End points of the lines of sight from ``cam`` to the target — its centre, near its top,
+    the bottom of the part the metric samples and the left and right rims there as seen from
+    the camera (``n_lines`` of them, in that order; low buildings in front hide a target from
+    the bottom up) — and the fraction ``reach`` of each line that stays
+    ``radius + _SIGHT_STOP_M`` horizontally short of the target's axis (``delta`` unused: the
+    target's own geometry is left out by :func:`_sight_samples`). NumPy ((K, 3) arrays) or CasADi
     ((3, 1) columns) by ``lib``."""
     if lib is np:
         cam, centre = np.asarray(cam, float), np.asarray(centre, float)
         radius, height = np.asarray(radius, float), np.asarray(height, float)
         seg = centre - cam
         horiz = np.sqrt(seg[:, 0] ** 2 + seg[:, 2] ** 2 + 1e-6)
-        reach = np.clip(1.0 - (radius + delta) / horiz, 0.0, 1.0)
+        reach = np.clip(1.0 - (radius + _SIGHT_STOP_M) / horiz, 0.0, 1.0)
         up = np.zeros_like(seg)
         up[:, 1] = 1.0
         perp = np.stack([-seg[:, 2], np.zeros(len(seg)), seg[:, 0]], axis=1) / horiz[:, None]
         lift = np.minimum(0.1 * height + 0.5, height / 2)
-        top, bottom = (0.4 * height)[:, None], (-0.5 * height + lift + 0.1 * height)[:, None]
+        top, bottom = (0.45 * height)[:, None], (-0.5 * height + lift + 0.1)[:, None]
         r = radius[:, None]
     else:
         seg = centre - cam
         horiz = lib.sqrt(seg[0] ** 2 + seg[2] ** 2 + 1e-6)
-        reach = lib.fmin(lib.fmax(1.0 - (radius + delta) / horiz, 0.0), 1.0)
+        reach = lib.fmin(lib.fmax(1.0 - (radius + _SIGHT_STOP_M) / horiz, 0.0), 1.0)
         up = lib.DM([0.0, 1.0, 0.0])
         perp = lib.vertcat(-seg[2], 0.0, seg[0]) / horiz
         lift = lib.fmin(0.1 * height + 0.5, height / 2)
-        top, bottom = 0.4 * height, -0.5 * height + lift + 0.1 * height
+        top, bottom = 0.45 * height, -0.5 * height + lift + 0.1
         r = radius
-    ends = [centre, centre + top * up, centre + bottom * up, centre + r * perp, centre - r * perp][:n_lines]
+    low = centre + bottom * up
+    ends = [centre, centre + top * up, low, low + r * perp, low - r * perp][:n_lines]
     return ends, reach
 
 
-def corridor_grid(shot: Shot, scene, options, via=None) -> "sd.DistanceGrid":
-    """The distance grid over the shot's reference corridor (with ``via``) and its targets,
-    grown by a margin, at ``options.scene_resolution_m``."""
+def _corridor_region(shot: Shot, options, via=None) -> tuple[np.ndarray, np.ndarray]:
+    """``(lo, hi)`` (3,) m: the shot's reference corridor (with ``via``) and its targets, grown
+    by a margin."""
     r = reference.route(shot, via)
     spline = reference.path_spline(shot, r)
     pts = [spline(np.linspace(0.0, r.length, 200))]
     pts += [np.stack([kf.target.center for kf in shot.keyframes if kf.target is not None])] if shot.has_targets else []
-    lo, hi = sd.grid_region(np.concatenate(pts), _GRID_MARGIN_M + options.clearance_m)
+    return sd.grid_region(np.concatenate(pts), _GRID_MARGIN_M + options.clearance_m)
+
+
+def corridor_grid(shot: Shot, scene, options, via=None) -> "sd.DistanceGrid":
+    """The distance grid over the shot's reference corridor (with ``via``) and its targets,
+    grown by a margin, at ``options.scene_resolution_m`` (for the route search)."""
+    lo, hi = _corridor_region(shot, options, via)
     ground = np.nanmin(np.asarray(scene.ground_height(np.array([lo[0], hi[0]]), np.array([lo[2], hi[2]])), float))
     if np.isfinite(ground):
         lo[1] = max(lo[1], ground - 2.0 * options.scene_resolution_m)  # nothing to fly around below the ground
@@ -275,9 +306,14 @@ def prepare(shot: Shot, method, options, scene) -> tuple[Shot, tuple, dict]:
         shot = push_out(shot, scene, options.clearance_m)
     else:
         check_keyframes(shot, scene, options.clearance_m)
-    grid = corridor_grid(shot, scene, options)
-    via = collision_free_via(shot, scene, grid, options.clearance_m, _PAD_PER_SPACING * grid.spacing_m)
-    lo, hi = grid.lo, grid.hi
+    lo, hi = _corridor_region(shot, options)
+    via = {}
+    pts, _, _ = path_samples(shot)
+    if float(np.min(sd.signed_distance(scene, pts))) < options.clearance_m + _PAD_PER_SPACING * options.scene_resolution_m:
+        # the plain reference comes too close: search a route on the distance grid (only then
+        # is one computed; kept per scene fingerprint, region and resolution)
+        grid = corridor_grid(shot, scene, options)
+        via = collision_free_via(shot, scene, grid, options.clearance_m, _PAD_PER_SPACING * grid.spacing_m)
     if via:
         # the routed corridor may reach outside the first grid
         pts = np.concatenate([np.asarray(v, float).reshape(-1, 3) for v in via.values()])
@@ -382,6 +418,14 @@ def require_clear(traj: Trajectory, scene, options, method: str, remedy: str | N
     return ex
 
 
+def _seed(traj: Trajectory) -> Trajectory:
+    """``traj`` as the seed of a re-solve on changed scene data. Under its own method's name
+    the planner would treat it as a re-plan of the same problem (a warm IPOPT that starts
+    from a tiny barrier parameter and keeps the point where it is), which on moved corridors
+    and sight planes took up to ten times the iterations of a normal solve from the same point."""
+    return traj.replace(method=f"{traj.method} (scene re-solve seed)")
+
+
 def _scene_extension(inst) -> "SceneExtension | None":
     return next((e for e in inst.extensions if isinstance(e, SceneExtension)), None)
 
@@ -390,8 +434,8 @@ def ensure_clear(inst, traj: Trajectory, scene, resolve) -> Trajectory:
     """Check ``traj`` (planned from ``inst``) exactly against ``scene`` — clearance on the
     motion between the stages (open3d), occlusion at the stages (ray casts as the metric) —
     and where it falls short re-linearise the scene's data around it (corridors, tangent
-    planes; the occlusion weight ×4 on the occluded stages and their neighbours) and re-solve
-    warm through ``resolve(instance, warm_start) -> Trajectory``, at most
+    planes; the occlusion weight ×3 on the occluded stages and their neighbours) and re-solve
+    from it through ``resolve(instance, seed) -> Trajectory`` (see :func:`_seed`), at most
     ``_MAX_CLEARANCE_RESOLVES`` times for clearance and ``_MAX_OCCLUSION_RESOLVES`` for
     occlusion; then :func:`require_clear`. Solve times and iterations add up over the
     re-solves. Adds ``scene_min_clearance_m``, ``scene_min_clearance_time_s``,
@@ -419,7 +463,7 @@ def ensure_clear(inst, traj: Trajectory, scene, resolve) -> Trajectory:
             boost[near] *= _OCCLUSION_BOOST
         retry_inst = linearised_at(inst, traj, boost)
         try:
-            retry = resolve(retry_inst, traj)
+            retry = resolve(retry_inst, _seed(traj))
         except PlanningError as exc:
             remedies.append(f"a re-solve after {why} failed ({exc})")
             break
@@ -428,10 +472,16 @@ def ensure_clear(inst, traj: Trajectory, scene, resolve) -> Trajectory:
             if key in traj.stats and key in retry.stats and traj.stats[key] is not None and retry.stats[key] is not None:
                 both[key] = traj.stats[key] + retry.stats[key]
         n_clear, n_occ = n_clear + short, n_occ + (not short)
+        ex2 = exact_clearance(retry, scene, o.dense_samples_per_stage)
+        occ2 = occluded_stages(retry, scene) if ext.occlusion else np.array([], int)
+        if not short and (ex2["min_m"] < o.clearance_m - _EXACT_TOL_M or len(occ2) >= len(occluded)):
+            # an occlusion re-solve that is no better (or not clear): keep the plan, pay the time
+            traj = traj.replace(stats={**traj.stats, **{k: both[k] for k in ("solve_time_s", "solve_cpu_s", "iterations") if k in both}})
+            remedies.append(f"a re-solve after {why} was no better ({len(occ2)} occluded stages) and was dropped")
+            continue
         remedies.append(f"re-linearised around the plan and re-solved after {why}")
         traj, inst, ext = retry.replace(stats=both), retry_inst, _scene_extension(retry_inst)
-        ex = exact_clearance(traj, scene, o.dense_samples_per_stage)
-        occluded = occluded_stages(traj, scene) if ext.occlusion else np.array([], int)
+        ex, occluded = ex2, occ2
     remedy = "; ".join(remedies) or None
     ex = require_clear(traj, scene, o, inst.method.name, remedy, ex)
     stats = dict(traj.stats)
