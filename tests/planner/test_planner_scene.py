@@ -140,3 +140,99 @@ def test_scene_benchmark_shots_are_what_their_generator_says():
         line = s.positions[0] + np.linspace(0, 1, 41)[:, None] * (s.positions[1] - s.positions[0])
         if s.metadata["kind"] == "through":
             assert sd.signed_distance(world, line).min() < 0
+
+
+# --- the scene as per-stage linear data (corridors, sight planes): one build per shape ---------
+
+
+def test_safe_corridors_keep_their_points_clear_of_the_scene(wall):
+    """Every point that satisfies a segment's half-planes is ≥ clearance − cover − sample gap
+    from the scene (exact open3d distances), within the corridor's reach; the segment itself,
+    when clear, lies in its own corridor."""
+    from studykit.scene import corridor as sc
+
+    samples = sc.surface_sample(wall, [-60.0, 0.0, -60.0], [120.0, 0.0, 60.0], 1.0)
+    a = np.array([[20.0, 20.0, -10.0], [30.0, 12.0, 25.0], [50.0, 35.0, 0.0]])
+    b = a + np.array([[2.0, 0.0, 1.0], [3.0, 0.0, 0.0], [3.0, 1.0, 2.0]])
+    c = 4.0
+    planes = sc.safe_corridors(samples, a, b, c, n_planes=3, reach_m=15.0, cover_m=0.4)
+    assert planes.shape == (3, 3, 4)
+    rng = np.random.default_rng(3)
+    for k in range(3):
+        n, beta = planes[k, :, :3], planes[k, :, 3]
+        for end in (a[k], b[k]):
+            assert np.all(n @ end >= beta - 1e-9)
+        p = (a[k] + b[k]) / 2 + rng.uniform(-12.0, 12.0, (4000, 3))
+        inside = np.all(p @ n.T >= beta, axis=1)
+        assert inside.sum() > 100
+        d = sd.signed_distance(wall, p[inside])
+        assert d.min() >= c - 0.4 - 1.0 / math.sqrt(3) - 1e-6
+
+
+def test_corridor_rows_hold_at_the_control_points_and_plans_are_clear(wall):
+    """Solved once with the scene's corridors: each stage's half-planes hold at the five Bézier
+    control points of its motion (so between the stages too), and open3d finds the flown
+    path clear at 30 fps."""
+    from studykit import model
+    from studykit.planner import ProblemInstance, scene_terms
+    from studykit.planner.core import _plan_once
+    from studykit.planner.stage import _BERNSTEIN_INVERSE
+
+    opts = PlannerOptions(N=20)
+    shot, exts, via = scene_terms.prepare(_shot(), "ang", opts, wall)
+    assert via  # routed around the wall
+    inst = ProblemInstance(shot, "ang", opts, extensions=exts, via=via)
+    traj = _plan_once(inst, None)
+    q = inst.problem.split_params(inst.params)[1][:, : 4 * scene_terms.N_PLANES].reshape(opts.N + 1, -1, 4)
+    dt = traj.end_time / opts.N
+    for k in range(opts.N):
+        vals = [traj.states[k]] + [model.step(traj.states[k], traj.inputs[k], f * dt) for f in (0.25, 0.5, 0.75)] + [traj.states[k + 1]]
+        pts = np.stack(vals)[:, model.STATE.position]
+        ctrl = _BERNSTEIN_INVERSE @ pts  # the five control points of the stage's motion
+        assert np.all(ctrl @ q[k, :, :3].T >= q[k, :, 3] - 1e-5), k
+    assert ms.clearance(traj, wall, fps=30.0).min_m >= opts.clearance_m - 0.02
+
+
+def test_one_build_serves_two_different_shots(wall):
+    """The extension's key holds shapes only: a second shot (other keyframes, other
+    corridors) reuses the first one's built problem."""
+    from studykit.planner import ProblemInstance, scene_terms
+    from studykit.planner.problem import build_count
+
+    opts = PlannerOptions(N=20)
+    first = _shot()
+    second = first.with_keyframe(0, position=[0.0, 26.0, 10.0]).with_keyframe(1, position=[80.0, 18.0, -6.0])
+    probs, params = [], []
+    for shot in (first, second):
+        s, exts, via = scene_terms.prepare(shot, "ang", opts, wall)
+        inst = ProblemInstance(s, "ang", opts, extensions=exts, via=via)
+        builds = build_count()
+        probs.append(inst.problem)
+        params.append(inst.params)
+    assert probs[0] is probs[1] and build_count() == builds
+    assert not np.allclose(params[0], params[1])
+
+
+def test_sight_samples_sit_where_the_line_of_sight_passes_closest_to_the_scene():
+    """The occlusion term's samples on a line of sight over a low wall: the closest one is
+    above the wall, and the tangent plane reproduces the exact distance there; geometry of
+    the target's own cylinder gets an inactive plane."""
+    from studykit.planner import scene_terms as st
+
+    world = _scene(("low wall", (36.0, 44.0, 0.0, 14.0, -20.0, 20.0)), ("tower", (77.0, 83.0, 0.0, 30.0, -3.0, 3.0)), name="low")
+    cams = np.array([[0.0, 20.0, 0.0]])
+    tgt = np.array([[80.0, 15.0, 0.0, 4.5, 30.0]])
+    ends, reach = st._sight_lines(cams, tgt[:, 0:3], tgt[:, 3], tgt[:, 4], 2.0, st.N_LINES, np)
+    ends = np.stack(ends, axis=1)
+    frac, planes = st._sight_samples(world, cams, ends, reach, tgt, st.SIGHT_SAMPLES)
+    pts = cams[:, None, None, :] + (reach[:, None, None, None] * frac[..., None]) * (ends[:, :, None, :] - cams[:, None, None, :])
+    lin = np.sum(planes[..., :3] * pts, axis=-1) - planes[..., 3]
+    exact = sd.signed_distance(world, pts.reshape(-1, 3)).reshape(lin.shape)
+    active = planes[..., 3] > -1e2
+    np.testing.assert_allclose(lin[active], exact[active], atol=0.05)
+    centre = pts[0, 0][np.argmin(exact[0, 0])]
+    assert 34.0 <= centre[0] <= 46.0  # the closest sample of the centre line is over the wall
+    # samples whose nearest geometry is the tower (the target's own cylinder) make no cost
+    near = sd.nearest(world, pts.reshape(-1, 3)).point.reshape(pts.shape)
+    own = st._own(np.broadcast_to(tgt[:, None, None, :], pts.shape[:-1] + (5,)), near)
+    assert np.all(~active[own])
