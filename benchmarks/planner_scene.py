@@ -70,7 +70,11 @@ def measure_shot(args) -> list[dict]:
             row.update(success=True, error="", plan_wall_s=time.perf_counter() - start, plan_cpu_s=time.process_time() - cpu,
                        solve_time_s=traj.stats["solve_time_s"], solve_cpu_s=traj.stats["solve_cpu_s"],
                        build_time_s=traj.stats.get("build_time_s", 0.0), iterations=traj.stats.get("iterations"),
-                       via_segments=len(traj.stats.get("scene_via_points") or {}), scene_remedy=traj.stats.get("scene_remedy"))
+                       via_segments=len(traj.stats.get("scene_via_points") or {}), scene_remedy=traj.stats.get("scene_remedy"),
+                       scene_resolves=traj.stats.get("scene_resolves", 0), dense_remedy=bool(traj.stats.get("dense_remedy")))
+            # what plan() spent outside the solver and the build: keyframe checks, the route,
+            # the scene's corridors and sight planes, the exact checks after the solves
+            row["prep_s"] = row["plan_wall_s"] - row["solve_time_s"] - row["build_time_s"]
             if os.environ.get("STUDYKIT_BENCH_TRAJ_DIR"):
                 import pickle
 
@@ -113,6 +117,9 @@ def summarise(detail: pd.DataFrame, clearance_m: float = 4.0) -> pd.DataFrame:
             "solve_cpu_median_s": float(ok["solve_cpu_s"].median()) if len(ok) else np.nan,
             "build_median_s": float(ok["build_time_s"].median()) if len(ok) else np.nan,
             "plan_wall_median_s": float(ok["plan_wall_s"].median()) if len(ok) else np.nan,
+            "prep_median_s": float(ok["prep_s"].median()) if len(ok) else np.nan,
+            "builds": int((ok["build_time_s"] > 0).sum()) if len(ok) else 0,
+            "resolves_mean": float(ok["scene_resolves"].mean()) if len(ok) and "scene_resolves" in ok else np.nan,
             "iterations_median": float(ok["iterations"].median()) if len(ok) else np.nan,
         })
     table = pd.DataFrame(out)

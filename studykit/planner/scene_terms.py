@@ -142,14 +142,13 @@ class SceneExtension(Extension):
             import casadi as ca
 
             q = st.param("corridor")
-            # the stage's motion is a degree-4 polynomial in τ: inside the convex corridor
-            # when its five Bézier control points are (the two ends and the three of hull())
-            pts = [st.position] + [h.position for h in st.hull()] + [st.next_state[model.STATE.position]]
-            return ca.vertcat(*[ca.dot(q[4 * j : 4 * j + 3], p) - q[4 * j + 3] for p in pts for j in range(M)])
+            return ca.vertcat(*[ca.dot(q[4 * j : 4 * j + 3], st.position) - q[4 * j + 3] for j in range(M)])
 
         return (
-            PathRow("clearance", corridor, lower=0.0, terminal=False, dense=False, unit="m",
-                    quantity="clearance corridor (half-plane distance beyond clearance_m)", scale=lambda ctx: 1.0),
+            # linear in the position: hull=True makes the re-solve after a violation between the
+            # stages impose it at each stage's Bézier control points too, exact in between
+            PathRow("clearance", corridor, lower=0.0, hull=True, unit="m",
+                    quantity="clearance corridor (half-plane distance beyond clearance_m + pad)", scale=lambda ctx: 1.0),
         )
 
     def terms(self):

@@ -169,10 +169,11 @@ def test_safe_corridors_keep_their_points_clear_of_the_scene(wall):
         assert d.min() >= c - 0.4 - 1.0 / math.sqrt(3) - 1e-6
 
 
-def test_corridor_rows_hold_at_the_control_points_and_plans_are_clear(wall):
-    """Solved once with the scene's corridors: each stage's half-planes hold at the five Bézier
-    control points of its motion (so between the stages too), and open3d finds the flown
-    path clear at 30 fps."""
+def test_corridor_rows_hold_at_the_stages_and_the_control_points_and_plans_are_clear(wall):
+    """Solved with the scene's corridors: each stage's half-planes hold at its state; in the
+    re-solve with the limits between the stages (midpoint_limits, the corridor row is a hull
+    row) also at the three inner Bézier control points of its motion, so everywhere in the
+    stage; and open3d finds the flown path clear at 30 fps."""
     from studykit import model
     from studykit.planner import ProblemInstance, scene_terms
     from studykit.planner.core import _plan_once
@@ -181,16 +182,19 @@ def test_corridor_rows_hold_at_the_control_points_and_plans_are_clear(wall):
     opts = PlannerOptions(N=20)
     shot, exts, via = scene_terms.prepare(_shot(), "ang", opts, wall)
     assert via  # routed around the wall
-    inst = ProblemInstance(shot, "ang", opts, extensions=exts, via=via)
-    traj = _plan_once(inst, None)
-    q = inst.problem.split_params(inst.params)[1][:, : 4 * scene_terms.N_PLANES].reshape(opts.N + 1, -1, 4)
-    dt = traj.end_time / opts.N
-    for k in range(opts.N):
-        vals = [traj.states[k]] + [model.step(traj.states[k], traj.inputs[k], f * dt) for f in (0.25, 0.5, 0.75)] + [traj.states[k + 1]]
-        pts = np.stack(vals)[:, model.STATE.position]
-        ctrl = _BERNSTEIN_INVERSE @ pts  # the five control points of the stage's motion
-        assert np.all(ctrl @ q[k, :, :3].T >= q[k, :, 3] - 1e-5), k
-    assert ms.clearance(traj, wall, fps=30.0).min_m >= opts.clearance_m - 0.02
+    for midpoints in (False, True):
+        inst = ProblemInstance(shot, "ang", opts.replace(midpoint_limits=midpoints), extensions=exts, via=via)
+        traj = _plan_once(inst, None)
+        q = inst.problem.split_params(inst.params)[1][:, : 4 * scene_terms.N_PLANES].reshape(opts.N + 1, -1, 4)
+        dt = traj.end_time / opts.N
+        for k in range(opts.N):
+            pos = traj.states[k, model.STATE.position]
+            assert np.all(q[k, :, :3] @ pos >= q[k, :, 3] - 1e-5), k
+            if midpoints:
+                vals = [traj.states[k]] + [model.step(traj.states[k], traj.inputs[k], f * dt) for f in (0.25, 0.5, 0.75)] + [traj.states[k + 1]]
+                ctrl = (_BERNSTEIN_INVERSE @ np.stack(vals)[:, model.STATE.position])[1:4]  # the inner control points
+                assert np.all(ctrl @ q[k, :, :3].T >= q[k, :, 3] - 1e-5), k
+        assert ms.clearance(traj, wall, fps=30.0).min_m >= opts.clearance_m - 0.02
 
 
 def test_one_build_serves_two_different_shots(wall):
