@@ -1,37 +1,51 @@
-r"""The scene in the problem: clearance rows, an occlusion cost and a collision-free reference.
+r"""The scene in the problem as per-stage linear data: safe corridors, linearised lines of sight
+and a collision-free reference — built once per shape, every shot reuses the build.
 
 With ``plan(shot, method, options, scene=...)``:
 
-* **clearance** (every method) — one path row ``clearance``::
+* **clearance** (every method) — one hull row ``clearance`` on per-stage parameters
+  ``Q_k = {(n_j, β_j)}, j < M = N_PLANES``::
 
-      d(r_k) ≥ c + pad      in the NLP (pad: the grid's interpolation error, see below)
-      d(r(t)) ≥ c           on the dense samples between the stages (the table's check)
+      n_j·r_k − β_j ≥ 0,    β_j = n_j·q_j + c + pad      (c = PlannerOptions.clearance_m)
 
-  with ``d`` the scene's signed distance grid around the shot's corridor
-  (:func:`studykit.scene.distance.distance_grid`, a cubic B-spline with exact derivatives) and
-  ``c = PlannerOptions.clearance_m``. After the solve :func:`exact_clearance` measures the
-  motion between the stages again with open3d's exact distances; when it falls short the plan
-  is re-solved once with the pad raised by the shortfall, else a ``PlanningError`` names the
-  time, the object and the distance.
+  the half-planes of a convex *safe corridor* around the stage's guessed segment
+  ``[r̂_k, r̂_{k+1}]`` (greedy safe flight corridor on 1 m surface samples of the scene,
+  :func:`studykit.scene.corridor.safe_corridors`; ``pad`` = 1 m: the sample gap and the
+  terrain cover). Linear in the position, so a ``hull`` row: the between-stage re-solve
+  imposes it at the stage's Bézier control points, which makes it exact on the whole stage,
+  and the table's dense check evaluates it between the stages with each sample's own stage
+  corridor. After the solve :func:`exact_clearance` measures the motion between the stages
+  with open3d's exact distances; where it falls short the corridors are rebuilt around the
+  plan and it is re-solved (at most ``_MAX_CLEARANCE_RESOLVES`` times), else a
+  ``PlanningError`` names the time, the object and the distance.
 * **occlusion** (the methods in ``PlannerOptions.occlusion_methods``, ``ours`` by default) —
-  Bonatti et al. (JFR 2020): geometry near the line of sight from the camera to the target
-  costs, at ``n`` samples of the segment that stop short of the target's own cylinder
-  (:func:`studykit.scene.distance.sight_points`)::
+  Bonatti et al. (JFR 2020) on linearised distances: ``L = N_LINES`` lines of sight from the
+  camera to the target (its centre, near its top, the bottom ring the metric samples and the
+  left and right rims there), ``n = SIGHT_SAMPLES`` samples on each at fractions ``f_li`` (per
+  stage: where the exact distance along the guessed line is smallest, so a wall between
+  fixed samples is never missed) of the part that stops 1 m short of the target's radius::
 
-      c_occ = 1/n Σ_i max(0, δ − d(s_i))² / δ²,    weight w_occlusion / σ_occ²,  σ_occ = 0.05
+      s_li = r_k + reach(r_k) · f_li · (e_l(r_k) − r_k)
+      d(s_li) ≈ m_li·s_li − γ_li        (tangent plane at the exact nearest point, per stage)
+      c_occ = w_k / (L n δ²) Σ max(0, δ − d(s_li))²,    weight w_occlusion / σ_occ²,  σ_occ = 0.05
 
-  (δ = ``occlusion_distance_m``; with σ_occ = 0.05 a sample 1 m inside the δ band of 2 m
-  costs as much per stage as 10 m of path deviation). The term is left out of shots whose
-  reference path always sees the target (no point of it with more than 20 % of the target's
-  samples hidden, lines of sight ≥ 3 m from the scene): there it could only cost solve time.
-* **reference** — via-points from :func:`studykit.framing.route.collision_free_via` where the
-  chord-length spline would pass closer than the clearance; the keyframes stay knots.
+  (δ = ``occlusion_distance_m``; geometry of the target's own cylinder has no plane). After the
+  solve the target's hidden share is measured at every stage with ray casts as the metric
+  counts it; when stages are occluded the planes are re-linearised at the plan with the stage
+  weight ``w_k`` ×3 on and around those stages and it is re-solved once (kept only when fewer
+  stages are occluded). The term is left out of shots whose reference path always sees the
+  target (no point of it with more than 20 % of the target's samples hidden, lines of sight
+  ≥ 3 m from the scene): there it could only cost solve time.
+* **reference** — via-points from :func:`studykit.framing.route.collision_free_via` (a route
+  search on a distance grid, computed only when the plain reference comes closer than the
+  clearance; cached per scene fingerprint, region and resolution) where the chord-length
+  spline would pass too close; the keyframes stay knots.
 
-The grid is baked into the built problem (CasADi 3.8 cannot take a grid's values as a cheap
-parameter, see :mod:`studykit.scene.distance`), so the extension's cache key holds its digest:
-plans of one shot share a build, another shot builds again (reported as ``build_time_s``).
+The data are linearised around the cold guess (the reference at the guess's progress), around
+the ``ang`` plan that seeds ``ours`` (:func:`linearised_at`), and around the previous plan in a
+re-solve. Only the shapes (M, L, n, whether the occlusion term is on) are in the extension's
+key: the problem is built once per method, horizon and keyframe capacity, not per shot.
 """
-
 from __future__ import annotations
 
 import numpy as np

@@ -1,4 +1,4 @@
-r"""Convex safe corridors and linearised distances: the scene as linear data per stage.
+r"""Convex safe corridors: the scene's clearance as linear data per stage.
 
 * :class:`SurfaceSample` / :func:`surface_sample` — points on the scene's surfaces with their
   outward normals and a KD-tree: every non-terrain triangle at ``spacing_m`` (a barycentric
@@ -13,10 +13,6 @@ r"""Convex safe corridors and linearised distances: the scene as linear data per
   it); repeat on what is left within ``reach_m``. Because ``s*`` is the closest point of a convex segment,
   ``(x − s*)·(s* − q) ≥ 0`` on all of it: a segment that is ``c`` clear of the samples lies in
   its own corridor. Unused planes are ``n = 0, β = −1`` (always true).
-* :func:`tangent_planes` — the scene's distance linearised at points: ``d(s) ≈ n·s − β``
-  with ``q`` the exact nearest surface point (open3d), ``n`` the unit direction from it
-  (flipped for points inside geometry) and ``β = n·q`` — exact for a plane, a lower bound
-  of the distance to a convex obstacle.
 
 Points are (K, 3) m in the scene's world frame (x north, y up, z east).
 """
@@ -32,9 +28,8 @@ import numpy as np
 
 from ..errors import SceneError
 from ._scene import TERRAIN_KINDS, Scene
-from . import distance as sd
 
-__all__ = ["SurfaceSample", "surface_sample", "safe_corridors", "tangent_planes", "clear_sample_cache", "INACTIVE_PLANE"]
+__all__ = ["SurfaceSample", "surface_sample", "safe_corridors", "clear_sample_cache", "INACTIVE_PLANE"]
 
 #: An unused half-plane: ``0·p ≥ −1`` holds everywhere.
 INACTIVE_PLANE = np.array([0.0, 0.0, 0.0, -1.0])
@@ -196,15 +191,3 @@ def safe_corridors(samples, a, b, clearance_m: float, n_planes: int, reach_m: fl
             keep = x @ n > float(n @ q) + cover_m + 1e-9
             x, nx, s, d2 = x[keep], nx[keep], s[keep], d2[keep]
     return out
-
-
-def tangent_planes(scene: Scene, points) -> np.ndarray:
-    """``[n (3), β]`` (K, 4) per point (K, 3): the scene's signed distance near each point is
-    ``≈ n·s − β`` (see the module docstring)."""
-    near = sd.nearest(scene, points)
-    p = np.asarray(points, float).reshape(-1, 3)
-    away = p - near.point
-    length = np.linalg.norm(away, axis=1, keepdims=True)
-    n = np.where(length > 1e-6, away / np.maximum(length, 1e-12), np.array([0.0, 1.0, 0.0]))
-    n = np.where((near.distance < 0)[:, None], -n, n)  # inside: the distance grows towards the surface
-    return np.concatenate([n, np.sum(n * near.point, axis=1, keepdims=True)], axis=1)

@@ -16,8 +16,10 @@
   CasADi 3.8's ``interpolant(..., "bspline")`` fits its coefficients with a dense solve (0.7 s
   for 12³ samples) and, with parametric values, refits them at every evaluation (1.3 s each),
   so the coefficients are computed here (SciPy's ``spline_filter``) and baked into a
-  ``Function.bspline`` called through a ``never_inline`` wrapper (an SX call node); a grid is
-  therefore part of the built problem, named by its :attr:`DistanceGrid.digest`.
+  ``Function.bspline`` called through a ``never_inline`` wrapper (an SX call node), named by
+  its :attr:`DistanceGrid.digest`. (The planner no longer puts a grid in its problem — that
+  made every shot a new build — but searches its collision-free route on one; the scene
+  enters the problem as per-stage linear data, :mod:`studykit.scene.corridor`.)
 * :func:`sight_points` — samples on the camera-to-target segment that stop short of the
   target's own cylinder (Bonatti et al., JFR 2020: distance-field samples along the line of
   sight), and :func:`sight_clearance` — the exact clearance of that segment.
