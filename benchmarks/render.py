@@ -54,7 +54,9 @@ peak = {"total": 0.0, "parent": 0.0, "worker": 0.0, "pss_total": 0.0}
 done = threading.Event()
 
 def sample():
-    # resident memory of this process and its children (render workers, ffmpeg), every 0.2 s:
+    # resident memory of this process and its children (render workers, ffmpeg), every 1 s
+    # (reading a process's PSS walks its page tables: every 0.2 s cost the parent ~10 % of a
+    # core; the workers' memory is flat after their first frame, so 1 s finds the same peak):
     # RSS counts the shared libraries (open3d, LLVM) once per process; PSS shares them out
     # between the processes mapping them, so its sum is the physical memory the clip takes
     while not done.is_set():
@@ -68,7 +70,7 @@ def sample():
         peak["pss_total"] = max(peak["pss_total"], sum(i.pss / 2**20 for i in info))
         peak["parent"] = max(peak["parent"], rss[0])
         peak["worker"] = max([peak["worker"], *rss[1:]])
-        done.wait(0.2)
+        done.wait(1.0)
 
 threading.Thread(target=sample, daemon=True).start()
 cpu0 = time.process_time()
@@ -107,15 +109,40 @@ def _clock(fn):
     return out, time.perf_counter() - t0, time.process_time() - c0
 
 
-def _time_frames(scene, poses, resolution, shadows: bool, antialias=1):
+def _time_frames(scene, poses, resolution, shadows: bool, antialias=1, one_thread: bool = False):
     """Medians of a whole frame and of its primary-ray cast alone (ray set-up included in
-    both): wall seconds, then CPU seconds of this process (all threads)."""
-    from studykit.render import Camera, render_camera
+    both): wall seconds, then CPU seconds of this process (all threads). ``one_thread``: the
+    shading kernels and open3d's casts (the frame's and the reference's) on one thread, as in
+    a frame worker; otherwise both on every core."""
+    import numba
+    import open3d as o3d
 
+    from studykit.render import Camera, render_camera
+    from studykit.render import _shade as S
+
+    threads = numba.get_num_threads()
+    if one_thread:
+        numba.set_num_threads(1)
+        S.set_cast_threads(1)
+    n_cast = 1 if one_thread else 0
+
+    def reference(cam):
+        rays = cam.ray_buffer(1)
+        ans = scene.raycaster.cast_rays(o3d.core.Tensor.from_numpy(rays), nthreads=n_cast)
+        return {k: v.numpy() for k, v in ans.items()}
+
+    try:
+        return _time_frames_on(scene, poses, resolution, shadows, antialias, reference, Camera, render_camera)
+    finally:
+        numba.set_num_threads(threads)
+        S.set_cast_threads(0)
+
+
+def _time_frames_on(scene, poses, resolution, shadows, antialias, reference, Camera, render_camera):
     frame, cast, frame_cpu, cast_cpu = [], [], [], []
     for pos, yaw, pitch in poses:
         cam = Camera(pos, yaw, pitch, math.radians(50.0), resolution)
-        _, w, c = _clock(lambda: scene.cast_raw(cam.ray_buffer(1)))
+        _, w, c = _clock(lambda: reference(cam))
         cast.append(w)
         cast_cpu.append(c)
         _, w, c = _clock(lambda: render_camera(scene, cam, shadows=shadows, antialias=antialias))
@@ -126,7 +153,23 @@ def _time_frames(scene, poses, resolution, shadows: bool, antialias=1):
 
 def _profile(scene, poses, resolution=(1280, 720)) -> dict[str, float]:
     """Median CPU ms of each step of a frame (the steps of render_camera / trace, timed one
-    by one), the shadow rays cast, the edge pixels of the adaptive pass and the sRGB cost."""
+    by one, on one thread as in a frame worker), the shadow rays cast, the edge pixels of the
+    adaptive pass and the sRGB cost."""
+    import numba
+
+    from studykit.render import _shade as S
+
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    S.set_cast_threads(1)
+    try:
+        return _profile_steps(scene, poses, resolution)
+    finally:
+        numba.set_num_threads(threads)
+        S.set_cast_threads(0)
+
+
+def _profile_steps(scene, poses, resolution) -> dict[str, float]:
     from studykit.render import ADAPTIVE_OFFSETS, Camera, Look
     from studykit.render._camera import ADAPTIVE_CONTRAST
     from studykit.render import _kernels as K
@@ -278,6 +321,17 @@ def main(argv=None) -> int:
             print(f"{label:>9} shadows={'on ' if shadows else 'off'} aa={aa!s:8} {1 / frame_s:5.2f} fps  frame "
                   f"{1000 * frame_s:6.1f} ms wall / {1000 * frame_cpu:6.1f} ms CPU;  primary cast {1000 * cast_s:6.1f} / "
                   f"{1000 * cast_cpu:6.1f} ms;  ratio CPU {ratio_cpu:4.2f}  wall {ratio_wall:4.2f}", flush=True)
+    # as in a frame worker: kernels and casts on one thread (no thread wake-ups or spinning)
+    for aa in (1, "adaptive"):
+        frame_s, cast_s, frame_cpu, cast_cpu = _time_frames(scene, poses, (1280, 720), True, aa, one_thread=True)
+        tag = "_1thread" if aa == 1 else "_adaptive_aa_1thread"
+        ratio_cpu = frame_cpu / cast_cpu
+        row(f"frame_cpu_time{tag}", 1000 * frame_cpu, "ms")
+        row(f"primary_cast_cpu_time{tag}", 1000 * cast_cpu, "ms")
+        row(f"frame_over_primary_cast_cpu{tag}", ratio_cpu, "x", target=_TARGET_RATIO if aa == 1 else None,
+            meets=(ratio_cpu <= _TARGET_RATIO) if aa == 1 else None)
+        print(f" 1280x720 shadows=on  aa={aa!s:8} one thread: frame {1000 * frame_cpu:6.1f} ms CPU; primary cast "
+              f"{1000 * cast_cpu:6.1f} ms CPU; ratio {ratio_cpu:4.2f}", flush=True)
     prof = _profile(scene, poses[: max(2, n // 2)])
     for name, value in prof.items():
         unit = "ms" if name.endswith("_ms") else "share"

@@ -35,9 +35,12 @@ from ..scene import Scene
 
 __all__ = ["default_workers", "render_poses", "close_workers"]
 
-# Below this many primary rays in a clip (about 20 frames of 720p) starting processes costs
-# more than it saves, and an automatic worker count renders in this process.
-_MIN_PARALLEL_RAYS = 20_000_000
+# Below this many primary rays in a clip (about 5 frames of 720p, or a 10-s 320x180 clip at
+# 10 fps) starting processes (about 2.5 s of CPU each: imports, the scene's ray-casting
+# structure, the compiled kernels) costs more than it saves, and an automatic worker count
+# renders in this process, unless a pool for the scene is already running (the survey renders
+# many short clips of one scene in a row: the first starts the pool, the others reuse it).
+_MIN_PARALLEL_RAYS = 5_000_000
 # Seconds an unused pool waits for the next clip before its workers exit.
 _IDLE_CLOSE_S = 30.0
 
@@ -135,6 +138,12 @@ def _pool(scene: Scene, workers: int) -> _Pool:
         return pool
 
 
+def _running(scene: Scene, workers: int) -> bool:
+    """Is a pool of ``workers`` for ``scene`` already started (and so free to use)?"""
+    with _POOL_LOCK:
+        return bool(_POOL) and _POOL[0].serves(scene, workers)
+
+
 def _release() -> None:
     """A clip is done: close the pool unless another clip wants it soon."""
     with _POOL_LOCK:
@@ -166,7 +175,9 @@ def render_poses(scene: Scene, poses: Sequence, options: dict[str, Any], workers
     n = len(poses)
     if workers is None:
         w, h = options["resolution"]
-        workers = default_workers() if n * w * h >= _MIN_PARALLEL_RAYS else 1
+        workers = default_workers()
+        if n * w * h < _MIN_PARALLEL_RAYS and not _running(scene, workers):
+            workers = 1
     try:
         workers = int(workers)
     except (TypeError, ValueError):

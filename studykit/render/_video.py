@@ -172,7 +172,7 @@ def render_video(
     """Render ``trajectory`` resampled at ``fps`` into an H.264 MP4 at ``path``; returns it.
 
     Frames are rendered by ``workers`` processes (default ``None``: the machine's cores, or
-    this process alone for a clip under about 20 frames of 720p, where starting processes
+    this process alone for a clip under about 5 frames of 720p, where starting processes
     costs more than it saves) and encoded in order; the result does not depend on
     ``workers``. ``antialias="adaptive"`` supersamples edges only (see
     :func:`~studykit.render.render_camera`). The clip plays at a constant ``fps``: frame

@@ -170,3 +170,50 @@ def test_frames_sample_the_trajectory_at_exact_frame_times(cube_scene):
     assert len(s.t) == 31
     np.testing.assert_allclose(np.diff(s.t), 1 / fps, rtol=1e-9)
     np.testing.assert_allclose(np.diff(s.camera_yaw), -0.3 / fps, rtol=1e-6)
+
+
+def _two_objects(colour_a, colour_b):
+    """Buffers of a 4 x 4 image: object 0 on the left half, object 1 on the right, one
+    triangle each, facing the camera, lit, at one depth; linear colours as given."""
+    h = w = 4
+    obj = np.array([0, 0, 1, 1] * h, np.int32)
+    prim = obj.copy()
+    t = np.full(h * w, 10.0, np.float32)
+    normals = np.tile(np.array([0.0, 0.0, -1.0], np.float32), (h * w, 1))
+    vis = np.ones(h * w, np.uint8)
+    lin = np.repeat(np.where(obj == 0, colour_a, colour_b).astype(np.float32)[:, None], 3, axis=1)
+    return h, w, obj, prim, t, normals, vis, lin
+
+
+def test_edges_between_nearly_equal_colours_are_not_supersampled():
+    pixels = np.empty(16, np.int64)
+    # 0.30 vs 0.31 linear: 0.009 apart on the gamma-2 scale, under ADAPTIVE_CONTRAST
+    h, w, *bufs = _two_objects(0.30, 0.31)
+    assert K.find_edges(h, w, *bufs, 0.0, pixels) == 8  # the two columns beside the boundary
+    assert K.find_edges(h, w, *bufs, ADAPTIVE_CONTRAST, pixels) == 0
+    h, w, *bufs = _two_objects(0.30, 0.60)
+    assert K.find_edges(h, w, *bufs, ADAPTIVE_CONTRAST, pixels) == 8
+    assert list(pixels[:8]) == [1, 2, 5, 6, 9, 10, 13, 14]
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(0.0, 1.0), st.integers(1, 400))
+def test_integer_power_by_squaring_is_the_power(x, n):
+    got = K._ipow(np.float32(x), n)
+    # float32 products: a relative error of about n * 2**-24 at most
+    assert abs(float(got) - float(np.float32(x)) ** n) <= 1e-6 * n * max(float(np.float32(x)) ** n, 1e-30) + 1e-30
+
+
+def test_frames_do_not_depend_on_the_number_of_cast_threads(small_city):
+    from studykit.render import _shade as S
+
+    cam = Camera([-250.0, 90.0, -250.0], math.radians(45), math.radians(-20), FOV, (W, H))
+    try:
+        S.set_cast_threads(1)
+        a, ids_a = render_camera(small_city, cam, antialias="adaptive")
+        S.set_cast_threads(0)
+        b, ids_b = render_camera(small_city, cam, antialias="adaptive")
+    finally:
+        S.set_cast_threads(0)
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(ids_a, ids_b)
