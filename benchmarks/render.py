@@ -12,7 +12,8 @@ Rows (wall clock and CPU time side by side, the machine is shared):
   <= 1.5 GB on the proportional set size, PSS, which counts a shared library once; the RSS
   sum, which counts open3d's and LLVM's ~300 MB of libraries once per process, beside it); a 30 s 1280x720 adaptive anti-aliased survey clip (900 frames, target <= 240 s);
   both in a fresh subprocess so that nothing else counts;
-- frames bit for bit the same with 1 and 2 workers;
+- frames bit for bit the same with 1 and 2 workers; a 100-frame clip in one process (workers=1) and
+  with 2 workers (the speed-up);
 - the 1-minute load average before and after.
 """
 
@@ -288,10 +289,13 @@ def main(argv=None) -> int:
     parser.add_argument("--clip-frames", type=int, default=None, help="plain clip length (default 300; quick 30)")
     parser.add_argument("--survey-frames", type=int, default=None,
                         help="anti-aliased survey clip length (default 900 = 30 s at 30 fps; quick 30)")
+    parser.add_argument("--speedup-frames", type=int, default=None,
+                        help="clip length of the 1- vs 2-worker speed-up (default 100; quick 16)")
     args = parser.parse_args(argv)
     n = args.frames or (2 if args.quick else 8)
     n_clip = args.clip_frames or (30 if args.quick else 300)
     n_survey = args.survey_frames or (30 if args.quick else 900)
+    n_speedup = args.speedup_frames or (16 if args.quick else 100)
 
     rows = []
 
@@ -356,6 +360,18 @@ def main(argv=None) -> int:
     print(f"clip {clip['frames']} frames 1280x720 shadows, 2 workers: {fps:.2f} fps with encoding, CPU "
           f"{clip['parent_cpu_s'] + clip['children_cpu_s']:.0f} s, peak memory of parent+workers+ffmpeg: PSS "
           f"{clip['peak_pss_total_mb']:.0f} MB, RSS {clip['peak_total_mb']:.0f} MB", flush=True)
+    # the 2-worker speed-up over workers=1 (this process alone, its kernels and casts on every
+    # core), on a shorter clip; the 2 workers start their pool in it
+    fps_by_workers = {}
+    for workers, name in ((1, "1_process"), (2, "2_workers")):
+        sp = _clip(n_speedup, args.scene, workers, "1")
+        fps_by_workers[workers] = sp["frames"] / sp["wall_s"]
+        row(f"speedup_clip_fps_{name}", fps_by_workers[workers], "frames/s", frames=sp["frames"])
+        row(f"speedup_clip_cpu_time_per_frame_{name}", 1000 * (sp["parent_cpu_s"] + sp["children_cpu_s"]) / sp["frames"],
+            "ms", frames=sp["frames"])
+    row("speedup_2_workers_over_1_process", fps_by_workers[2] / fps_by_workers[1], "x", frames=n_speedup)
+    print(f"clip {n_speedup} frames: 1 process {fps_by_workers[1]:.2f} fps, 2 workers {fps_by_workers[2]:.2f} fps "
+          f"(speed-up {fps_by_workers[2] / fps_by_workers[1]:.2f}x)", flush=True)
     survey = _clip(n_survey, args.scene, 2, "adaptive")
     target = _TARGET_SURVEY_CLIP_S * n_survey / 900.0
     row("survey_clip_adaptive_aa_wall", survey["wall_s"], "s", target=target, meets=survey["wall_s"] <= target,

@@ -82,12 +82,31 @@ def _exit_with_parent() -> None:
     threading.Thread(target=watch, name="studykit-render-parent-watch", daemon=True).start()
 
 
+def _keep_freed_memory() -> None:
+    """glibc only: serve buffers up to 32 MB from the heap and never give freed heap memory
+    back, so that a frame's ~30 MB of fresh open3d and NumPy buffers reuse the previous
+    frame's pages instead of mapping new zeroed ones (measured on a 720p frame: 5,400 page
+    faults and 12-40 ms of system time per frame before, none after; the worker's resident
+    memory grows by ~30 MB once). Only in the workers: the parent's allocator is the user's."""
+    import ctypes
+
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):  # not glibc
+        return
+    m_trim_threshold, m_mmap_threshold = -1, -3
+    mallopt(m_mmap_threshold, 32 << 20)  # the largest value glibc accepts
+    mallopt(m_trim_threshold, 1 << 30)
+
+
 def _init_worker(scene_bytes: bytes) -> None:
     import numba
 
     from ._shade import set_cast_threads
 
     _exit_with_parent()
+    _keep_freed_memory()
     # one thread per worker for both the shading kernels and open3d's casts: the workers
     # already fill the cores, more threads would only contend for them
     numba.set_num_threads(1)
