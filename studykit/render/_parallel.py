@@ -189,13 +189,18 @@ def render_poses(scene: Scene, poses: Sequence, options: dict[str, Any], workers
 
     ``options``: ``fov_y``, ``resolution``, ``shadows``, ``antialias``, ``look`` (and
     ``haze``). ``workers`` processes (``None``: :func:`default_workers`, but this process
-    alone for a clip too short to gain from more).
+    alone for a clip too short to gain from more unless a pool for the scene is running,
+    and in a process that is itself a multiprocessing child).
     """
     n = len(poses)
     if workers is None:
         w, h = options["resolution"]
         workers = default_workers()
         if n * w * h < _MIN_PARALLEL_RAYS and not _running(scene, workers):
+            workers = 1
+        elif multiprocessing.parent_process() is not None:
+            # a worker of a batch pool or Dask: its siblings fill the cores, and a pool kept
+            # inside a pool worker would hold up that executor's shutdown
             workers = 1
     try:
         workers = int(workers)
