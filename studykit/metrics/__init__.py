@@ -32,6 +32,7 @@ from ..framing.sampling import limit_peaks
 from ..geometry import cylinder_surface_points
 from ..model import STATE, VehicleLimits
 from ..shot import Samples, Shot, Trajectory
+from ._frames import FRAME_CHUNK, cylinder_points_many, inside_many
 
 __all__ = [
     "FrameErrors",
@@ -183,11 +184,13 @@ def visibility(traj: Trajectory, fps: float = 30.0, n_around: int = 64, n_height
     ft = targets(smp.theta)
     full = np.zeros(len(smp.t), dtype=bool)
     frac = np.zeros(len(smp.t))
-    for i in range(len(smp.t)):
-        pts = cylinder_surface_points(ft[i, 0:3], ft[i, 3], ft[i, 4], n_around=n_around, n_height=n_height)
-        ins = _inside(pts, smp.position[i], smp.camera_yaw[i], smp.camera_pitch[i], shot.fov_y, shot.aspect)
-        full[i] = bool(np.all(ins))
-        frac[i] = float(np.mean(ins))
+    # all frames of a chunk in one broadcast: the same numbers as one frame at a time (_frames)
+    for lo in range(0, len(smp.t), FRAME_CHUNK):
+        sl = slice(lo, lo + FRAME_CHUNK)
+        pts = cylinder_points_many(ft[sl, 0:3], ft[sl, 3], ft[sl, 4], n_around=n_around, n_height=n_height)
+        ins = inside_many(pts, smp.position[sl], smp.camera_yaw[sl], smp.camera_pitch[sl], shot.fov_y, shot.aspect)
+        full[sl] = np.all(ins, axis=1)
+        frac[sl] = np.mean(ins, axis=1)
     return VisibilityResult(t=smp.t, fully_visible=full, inside_fraction=frac)
 
 
