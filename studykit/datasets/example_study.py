@@ -349,10 +349,13 @@ def _evaluate_shot(shot: Shot, scene_ref: str, box_methods: Sequence[str], assig
         boxes["saliency"] = [identify.propose_box(img, saliency_model) for img in images]
     rows = []
     for method in box_methods:
+        # the rays and clusters of a box once for every rule (identify_rules)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", StudykitWarning)
+            by_rule = (identify.identify_rules(shot, scene, boxes[method], assign_rules=tuple(assign_rules), on_missing="warn")
+                       if assign_rules else {})
         for rule in assign_rules:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", StudykitWarning)
-                result = identify.identify(shot, scene, boxes[method], assign=rule, on_missing="warn")
+            result = by_rule[rule]
             for i, (kf, oid) in enumerate(zip(result.shot.keyframes, truth)):
                 j = int(result.assigned[i])
                 correct = j >= 0 and result.candidates[j].object_id == oid

@@ -33,7 +33,7 @@ from .boxes import (
 from .cluster import GROUND_KINDS, cluster_hits, dbscan_parameters, ground_mask, group_by_object, object_kinds
 from .cylinder import FIT_METHODS, cylinder_iou, cylinder_volume, farthest_pair_xz, fit_cylinder
 from .extent import EXTENTS, complete_cylinder, object_cylinder
-from .pipeline import ASSIGN_RULES, Candidate, Identification, identify, identify_targets, ray_cylinder_distance
+from .pipeline import ASSIGN_RULES, Candidate, Identification, identify, identify_rules, identify_targets, ray_cylinder_distance
 from .raycast import BoxHits, box_rays, cast_boxes, default_spacing, scene_scale
 from .saliency import SALIENCY_MODELS, center_bias_log_density, propose_box, saliency_map, salient_box
 from .widget import BoxRefiner, refine_shot_widgets, refine_widget
@@ -67,6 +67,7 @@ __all__ = [
     "ground_mask",
     "group_by_object",
     "identify",
+    "identify_rules",
     "identify_targets",
     "jitter_box",
     "object_cylinder",

@@ -59,9 +59,10 @@ def object_kinds(scene) -> dict[int, str]:
 def ground_mask(hits: BoxHits, kinds: dict[int, str], ground_tolerance: float | None = None) -> np.ndarray:
     """Boolean (M,): which hits are ground (see the module docstring)."""
     ground = np.zeros(len(hits), dtype=bool)
-    known = np.array([int(o) in kinds for o in hits.object_id], dtype=bool)
+    ids = np.asarray(hits.object_id, dtype=np.int64)
+    known = np.isin(ids, np.array(list(kinds), dtype=np.int64))
     if np.any(known):
-        ground[known] = np.array([kinds[int(o)] in GROUND_KINDS for o in hits.object_id[known]])
+        ground[known] = np.isin(ids[known], np.array([o for o, k in kinds.items() if k in GROUND_KINDS], dtype=np.int64))
     unknown = ~known
     if np.any(unknown):
         flat = hits.normals[:, 1] >= _GROUND_NORMAL_COS

@@ -59,7 +59,7 @@ from .cylinder import fit_cylinder
 from .extent import EXTENTS, complete_cylinder, object_cylinder
 from .raycast import BoxHits, cast_boxes
 
-__all__ = ["ASSIGN_RULES", "Candidate", "Identification", "identify", "identify_targets", "ray_cylinder_distance"]
+__all__ = ["ASSIGN_RULES", "Candidate", "Identification", "identify", "identify_rules", "identify_targets", "ray_cylinder_distance"]
 
 ASSIGN_RULES = ("box", "paper")
 
@@ -292,10 +292,41 @@ def identify(
     :mod:`~studykit.identify.extent`); ``max_angle`` (rad): how far off the ray a target may be;
     ``on_missing``: ``raise`` or ``warn`` for a keyframe without a target near its ray.
     """
+    return identify_rules(
+        shot, scene, boxes, assign_rules=(assign,), spacing=spacing, max_rays=max_rays, min_rays=min_rays, eps=eps,
+        eps_factor=eps_factor, min_points=min_points, max_angle=max_angle, fit_method=fit_method, object_ids=object_ids,
+        extent=extent, on_missing=on_missing,
+    )[assign]
+
+
+def identify_rules(
+    shot: Shot,
+    scene,
+    boxes=None,
+    *,
+    assign_rules: Sequence[str] = ASSIGN_RULES,
+    spacing: float | None = None,
+    max_rays: int = 20000,
+    min_rays: int = 1000,
+    eps: float | None = None,
+    eps_factor: float = 3.0,
+    min_points: int = 8,
+    max_angle: float | None = None,
+    fit_method: str = "appendix-f",
+    object_ids: bool = True,
+    extent: str = "auto",
+    on_missing: str = "raise",
+) -> dict[str, Identification]:
+    """:func:`identify` with each assignment rule of ``assign_rules``: ``{rule: Identification}``,
+    each the same as ``identify(..., assign=rule)`` with the other options. The rays, the
+    clusters and their cylinders do not depend on the rule, so they are computed once for
+    all rules (what costs most: the casts and DBSCAN)."""
     if not isinstance(shot, Shot):
         raise IdentifyError(f"identify: shot must be a studykit.shot.Shot, got {type(shot).__name__}")
-    if assign not in ASSIGN_RULES:
-        raise IdentifyError(f"identify: assign must be one of {ASSIGN_RULES}, got {assign!r}")
+    rules = tuple(assign_rules)
+    bad = [r for r in rules if r not in ASSIGN_RULES]
+    if bad or not rules:
+        raise IdentifyError(f"identify: assign must be one of {ASSIGN_RULES}, got {bad[0] if bad else 'no rule'!r}")
     if extent not in EXTENTS:
         raise IdentifyError(f"identify: extent must be one of {EXTENTS}, got {extent!r}")
     if on_missing not in ("raise", "warn"):
@@ -324,6 +355,14 @@ def identify(
             f"shot {shot.shot_id!r}: no cluster of at least {min_points} non-ground hits (eps {eps:.2f} m) in any "
             "keyframe box; the boxes frame only ground or sky, or the rays are too sparse (lower spacing=)"
         )
+    front = (hits, ground, keep, labels, candidates, float(eps), int(min_points), box_list, names)
+    return {rule: _assign_rule(shot, scene, front, rule, max_angle, fit_method, extent, on_missing) for rule in rules}
+
+
+def _assign_rule(shot, scene, front, assign, max_angle, fit_method, extent, on_missing) -> Identification:
+    """Steps 5-6 of :func:`identify` for one rule on the shared rays and clusters ``front``."""
+    hits, ground, keep, labels, candidates, eps, min_points, box_list, names = front
+    n_kf = len(shot.keyframes)
     limit = max_angle if max_angle is not None else shot.fov_y / 2.0
     assigned = np.full(n_kf, -1, dtype=int)
     dist = np.full(n_kf, math.nan)

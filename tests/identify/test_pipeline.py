@@ -12,6 +12,7 @@ from studykit.identify import (
     dbscan_parameters,
     ground_mask,
     identify,
+    identify_rules,
     identify_targets,
     object_kinds,
     projected_box,
@@ -209,3 +210,12 @@ def test_paper_rule_takes_what_is_behind_the_image_centre(box_scene, aim, shot_o
     assert [k.target.object_id for k in by_box.shot.keyframes] == [1, 2]
     by_centre = identify(shot, scene, boxes, assign="paper", spacing=0.3)
     assert [k.target.object_id for k in by_centre.shot.keyframes] == [2, 2]
+    # both rules from one set of rays and clusters: each the same as its own identify call
+    both = identify_rules(shot, scene, boxes, spacing=0.3)
+    assert set(both) == {"box", "paper"}
+    for rule, alone in (("box", by_box), ("paper", by_centre)):
+        assert both[rule].shot == alone.shot
+        assert both[rule].report().equals(alone.report())
+        assert np.array_equal(both[rule].assigned, alone.assigned)
+    with pytest.raises(IdentifyError, match="assign must be one of"):
+        identify_rules(shot, scene, boxes, assign_rules=("nearest",), spacing=0.3)
