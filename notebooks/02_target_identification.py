@@ -6,6 +6,7 @@
 #       extension: .py
 #       format_name: percent
 #       format_version: '1.3'
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -31,7 +32,7 @@ MAX_SHOTS = None  # None: every shot (2 when SMALL)
 SALIENCY_MODEL = "spectral"  # spectral | fine (OpenCV) | deepgaze (needs weights)
 EVALUATE = True  # compare centre, saliency and refined boxes against the true targets
 EVAL_SHOTS = 24  # shots in that comparison, spread over the study; None: every shot
-WORKERS = None  # processes of the evaluation; None: one per CPU (1 when SMALL)
+WORKERS = None  # processes of the identification and its evaluation; None: one per CPU (1 when SMALL)
 
 # %%
 from IPython.display import display
@@ -78,7 +79,9 @@ refined_shot = shot.replace(keyframes=tuple(identify.refine(kf, kf.target_box) f
 # One row per keyframe: rays cast, hits, the cluster it was given, the fitted cylinder and whether it is the object the simulated participant framed.
 
 # %%
-identified, report = workflow.identify_all(table, scenes)
+# one job per shot on a pool kept for the evaluation below (its workers keep their scenes)
+executor = batch.make_executor(WORKERS or (1 if SMALL else None))
+identified, report = workflow.identify_all(table, scenes, executor=executor, cache=root / "cache")
 workflow.save_sessions(identified, root / "identified")
 out.table(report, "keyframes", "Identification per keyframe")
 accuracy = report["correct"].mean() if "correct" in report else float("nan")
@@ -99,9 +102,8 @@ fig
 if EVALUATE:
     step = max(1, len(table) // EVAL_SHOTS) if EVAL_SHOTS else 1
     sample = table.iloc[::step].head(EVAL_SHOTS or len(table))
-    with batch.make_executor(WORKERS or (1 if SMALL else None)) as executor:
-        per_keyframe = example_study.evaluate_identification(sample, resolution=RESOLUTION, saliency_model=SALIENCY_MODEL,
-                                                             executor=executor, cache=root / "cache")
+    per_keyframe = example_study.evaluate_identification(sample, resolution=RESOLUTION, saliency_model=SALIENCY_MODEL,
+                                                         executor=executor, cache=root / "cache")
     correct = per_keyframe[per_keyframe["correct"]]
     evaluation = (per_keyframe.groupby(["box", "assign"], sort=False)
                   .agg(keyframes=("correct", "size"), correct_share=("correct", "mean"), median_iou=("iou", "median"))
@@ -114,3 +116,4 @@ if EVALUATE:
                       "as 0 when the keyframe got no target or a wrong one, so median_iou is 0 whenever fewer than "
                       "half of the keyframes are right; median_iou_when_correct is the fit of the right ones.")
     display(evaluation)
+executor.shutdown()

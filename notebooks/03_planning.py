@@ -132,22 +132,17 @@ summary
 import pandas as pd
 
 from studykit.metrics import summary as plan_summary
-from studykit.metrics.scene import scene_summary
 
 SCENE_FPS = 5.0  # low on purpose: a demo; the videos run at 30 fps
 other = batch.plan_all(list(table["shot"]), METHODS, options, executor=executor, cache=root / "cache",
                        errors="collect", scene_aware=not SCENE_AWARE)
-executor.shutdown()
 print(other)
 mode = "scene-aware" if SCENE_AWARE else "scene-free"
 other_mode = "scene-free" if SCENE_AWARE else "scene-aware"
 by_mode = {mode: plans, other_mode: workflow.plans_table(other, table)}
-scene_rows = []
-for name, frame in by_mode.items():
-    for r in frame.itertuples():
-        row = scene_summary(r.trajectory, scenes[r.scene], SCENE_FPS)
-        scene_rows.append({"shot_id": r.shot_id, "method": r.method, "planning": name, **row})
-scene_metrics = pd.DataFrame(scene_rows)
+# scene_summary of every plan, spread over the same workers (and kept in the cache)
+scene_metrics = workflow.scene_metrics_table(by_mode, SCENE_FPS, executor=executor, cache=root / "cache")
+executor.shutdown()
 out.table(scene_metrics, "scene-metrics", f"Clearance and occlusion of every plan, scene-free and scene-aware ({SCENE_FPS:g} fps)")
 per_method = scene_metrics.groupby(["method", "planning"], sort=False).agg(
     plans=("shot_id", "size"),

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import StudykitWarning, WorkflowError
+from ..errors import IdentifyError, StudykitWarning, WorkflowError
 
 __all__ = [
     "WorkflowError",
@@ -44,6 +44,7 @@ __all__ = [
     "without_timings",
     "timings_table",
     "metrics_table",
+    "scene_metrics_table",
     "method_summary",
     "render_clips",
     "render_survey_items",
@@ -75,7 +76,28 @@ def load_scenes(names: Iterable[str]) -> dict[str, Any]:
     return {name: load_scene_ref(name) for name in dict.fromkeys(names)}
 
 
-def identify_all(table, scenes: Mapping[str, Any], *, progress: bool = True, **options):
+def _identify_one(shot, scene, options: Mapping[str, Any]):
+    """``(shot with targets, per-keyframe report)`` of one shot (see :func:`identify_all`)."""
+    from .. import identify
+
+    result = identify.identify(shot, scene, **options)
+    rep = result.report()
+    rep.insert(0, "shot_id", shot.shot_id)
+    truth = shot.metadata.get("truth_object_ids")
+    if isinstance(truth, list) and len(truth) == len(rep):
+        rep["true_object_id"] = truth
+        rep["correct"] = rep["object_id"] == rep["true_object_id"]
+    return result.shot, rep
+
+
+def _identify_job(shot, scene: str, options: Mapping[str, Any]):
+    """Worker side of :func:`identify_all` with an executor: the scene loaded once per process."""
+    from ..batch import load_scene_ref
+
+    return _identify_one(shot, load_scene_ref(scene), options)
+
+
+def identify_all(table, scenes: Mapping[str, Any], *, progress: bool = True, executor=None, cache=None, **options):
     """Run target identification (:func:`studykit.identify.identify`, with ``options``) on
     every shot of ``table`` with its keyframes' target boxes.
 
@@ -84,27 +106,36 @@ def identify_all(table, scenes: Mapping[str, Any], *, progress: bool = True, **o
     shot (:meth:`Identification.report` plus ``shot_id``; with the true object id where the
     shot's metadata has one, and whether the assignment was right). A shot that cannot be
     identified raises :class:`~studykit.errors.IdentifyError` naming its keyframe.
+
+    With an ``executor`` (or a ``cache``) the shots go through the batch layer, one job per
+    shot: spread over the executor's workers, which load each scene (named by ``table``'s
+    ``scene`` column) once, and kept in the cache; the results are the same.
     """
     import pandas as pd
     from tqdm.auto import tqdm
 
-    from .. import identify
+    rows = list(table.itertuples())
+    if executor is None and cache is None:
+        done = [_identify_one(row.shot, scenes[row.scene], options)
+                for row in tqdm(rows, desc="identifying targets", unit="shot", disable=not progress)]
+    else:
+        from .. import batch
 
-    shots, reports = [], []
-    for row in tqdm(list(table.itertuples()), desc="identifying targets", unit="shot", disable=not progress):
-        result = identify.identify(row.shot, scenes[row.scene], **options)
-        shots.append(result.shot)
-        rep = result.report()
-        rep.insert(0, "shot_id", row.shot_id)
-        truth = row.shot.metadata.get("truth_object_ids")
-        if isinstance(truth, list) and len(truth) == len(rep):
-            rep["true_object_id"] = truth
-            rep["correct"] = rep["object_id"] == rep["true_object_id"]
-        reports.append(rep)
+        jobs = [batch.Job(name=row.shot_id, func=_identify_job,
+                          kwargs={"shot": row.shot, "scene": row.scene, "options": dict(options)},
+                          inputs={"shot": row.shot, "scene": batch.scene_inputs(row.scene), "options": dict(options)},
+                          code=("studykit.identify", "studykit.scene", "studykit.shot", "studykit.geometry"))
+                for row in rows]
+        result = batch.run(jobs, executor, cache=cache, progress=progress, desc="identifying targets", errors="collect")
+        failed = [r for r in result.results.values() if not r.ok]
+        if failed:  # the first shot's error, as the serial loop raises it
+            raise IdentifyError(f"identify_all: shot {failed[0].name}: {failed[0].error}")
+        values = result.values()
+        done = [values[job.name] for job in jobs]
     out = table.copy()
-    out["shot"] = shots
-    out["has_targets"] = [s.has_targets for s in shots]
-    return out, pd.concat(reports, ignore_index=True)
+    out["shot"] = [shot for shot, _ in done]
+    out["has_targets"] = [shot.has_targets for shot, _ in done]
+    return out, pd.concat([rep for _, rep in done], ignore_index=True)
 
 
 def save_sessions(table, folder: str | os.PathLike, *, tool: str = "studykit.pipeline.workflow") -> list[Path]:
@@ -269,6 +300,45 @@ def metrics_table(plans, fps: float = 30.0, *, executor=None, cache=None, max_wo
     frame = pd.DataFrame(rows)
     first = ["shot_id", "participant", "expertise", "method"]
     return frame[first + [c for c in frame.columns if c not in first]]
+
+
+def _scene_summary_job(traj, scene: str, fps: float) -> dict[str, Any]:
+    """Worker side of :func:`scene_metrics_table`: the scene loaded once per process."""
+    from ..batch import load_scene_ref
+    from ..metrics.scene import scene_summary
+
+    return scene_summary(traj, load_scene_ref(scene), fps)
+
+
+def scene_metrics_table(plannings: Mapping[str, Any], fps: float = 30.0, *, executor=None, cache=None,
+                        max_workers: int | None = None, progress: bool = True):
+    """:func:`studykit.metrics.scene.scene_summary` (clearance, occlusion) of every plan of
+    every plans table in ``plannings`` (``{planning name: plans table}``, e.g. scene-free and
+    scene-aware), through the batch layer: the plans spread over the executor's workers, each
+    loading a scene once, and the cache keeps the numbers of a plan measured before. One row
+    per plan with ``shot_id, method, planning`` and the summary's columns, in the order of
+    ``plannings`` then of each table's rows."""
+    import pandas as pd
+
+    from .. import batch
+
+    jobs, keys = [], []
+    for planning, frame in plannings.items():
+        for r in frame.itertuples():
+            name = f"{planning}/{r.shot_id}/{r.method}"
+            jobs.append(batch.Job(
+                name=name, func=_scene_summary_job,
+                kwargs={"traj": r.trajectory, "scene": r.scene, "fps": float(fps)},
+                inputs={"traj": batch.trajectory_inputs(r.trajectory), "scene": batch.scene_inputs(r.scene),
+                        "fps": float(fps)},
+                code=("studykit.metrics", "studykit.scene", "studykit.framing") + batch.PLANNER_CODE,
+            ))
+            keys.append({"shot_id": r.shot_id, "method": r.method, "planning": planning})
+    if not jobs:
+        return pd.DataFrame(columns=["shot_id", "method", "planning"])
+    result = batch.run(jobs, executor, cache=cache, max_workers=max_workers, progress=progress, desc="scene metrics")
+    values = result.values()
+    return pd.DataFrame([{**key, **values[job.name]} for key, job in zip(keys, jobs)])
 
 
 def method_summary(metrics):
