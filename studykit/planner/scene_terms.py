@@ -11,7 +11,8 @@ With ``plan(shot, method, options, scene=...)``:
   the half-planes of a convex *safe corridor* around the stage's guessed segment
   ``[r̂_k, r̂_{k+1}]`` (greedy safe flight corridor on 1 m surface samples of the scene,
   :func:`studykit.scene.corridor.safe_corridors`; ``pad`` = 1 m: the sample gap and the
-  terrain cover). Linear in the position, so a ``hull`` row: the between-stage re-solve
+  terrain cover; a guessed segment only ``c`` to ``c + pad`` clear — a keyframe there — gets
+  its plane through its closest point, so a fixed keyframe stays feasible). Linear in the position, so a ``hull`` row: the between-stage re-solve
   imposes it at the stage's Bézier control points, which makes it exact on the whole stage,
   and the table's dense check evaluates it between the stages with each sample's own stage
   corridor. After the solve :func:`exact_clearance` measures the motion between the stages
@@ -202,7 +203,7 @@ class SceneExtension(Extension):
         pos, theta = self.linearisation(instance)
         N = len(pos) - 1
         planes = sd_corridor.safe_corridors(self.samples, pos[:-1], pos[1:], self.clearance_m + self.pad_m, self.n_planes,
-                                            reach_m=_CORRIDOR_REACH_M, cover_m=_COVER_M)
+                                            reach_m=_CORRIDOR_REACH_M, cover_m=_COVER_M, min_clearance_m=self.clearance_m)
         planes = np.concatenate([planes, planes[-1:]])  # stage N has no motion: its row is unused
         out = {"corridor": planes.reshape(N + 1, -1)}
         if self.occlusion:

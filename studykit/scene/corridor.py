@@ -154,17 +154,23 @@ def _closest_on_segments(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndar
     return a + t[:, None] * ab
 
 
-def safe_corridors(samples, a, b, clearance_m: float, n_planes: int, reach_m: float = 15.0, cover_m: float = 0.0) -> np.ndarray:
+def safe_corridors(samples, a, b, clearance_m: float, n_planes: int, reach_m: float = 15.0, cover_m: float = 0.0,
+                   min_clearance_m: float | None = None) -> np.ndarray:
     """Half-planes (S, n_planes, 4) ``[n (3), β]`` of the corridor of each segment
     ``a[k]``–``b[k]`` (S, 3) (see the module docstring) among the points of ``samples`` (one
     :class:`SurfaceSample` or several): every point ``p`` with ``n_j·p ≥ β_j`` for all j is at
     least ``clearance_m − cover_m`` from every sample within ``reach_m`` of the segment that
     the planes cover. ``cover_m``: a plane also covers the samples up to that far in front of
-    it (so that gently sloping terrain takes one plane, not all of them)."""
+    it (so that gently sloping terrain takes one plane, not all of them).
+    ``min_clearance_m`` (≤ ``clearance_m``): a segment closer than ``clearance_m`` but at
+    least this clear gets its plane through its closest point instead (``β = n·s*``), so that
+    it stays inside its own corridor (a fixed keyframe between the two distances keeps its
+    problem feasible)."""
     samples = (samples,) if isinstance(samples, SurfaceSample) else tuple(samples)
     a = np.asarray(a, float).reshape(-1, 3)
     b = np.asarray(b, float).reshape(-1, 3)
     out = np.tile(INACTIVE_PLANE, (len(a), n_planes, 1))
+    floor = clearance_m if min_clearance_m is None else min(float(min_clearance_m), clearance_m)
     for k in range(len(a)):
         mid = (a[k] + b[k]) / 2
         radius = reach_m + clearance_m + np.linalg.norm(b[k] - a[k]) / 2
@@ -187,7 +193,7 @@ def safe_corridors(samples, a, b, clearance_m: float, n_planes: int, reach_m: fl
             if float(n @ nx[i]) < -0.2 and dist < clearance_m:
                 n = nx[i]  # the segment is behind the face (inside geometry): out along the face's normal
             out[k, j, :3] = n
-            out[k, j, 3] = float(n @ q) + clearance_m
+            out[k, j, 3] = float(n @ q) + min(clearance_m, max(floor, dist))
             keep = x @ n > float(n @ q) + cover_m + 1e-9
             x, nx, s, d2 = x[keep], nx[keep], s[keep], d2[keep]
     return out

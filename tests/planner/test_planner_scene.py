@@ -240,3 +240,19 @@ def test_sight_samples_sit_where_the_line_of_sight_passes_closest_to_the_scene()
     near = sd.nearest(world, pts.reshape(-1, 3)).point.reshape(pts.shape)
     own = st._own(np.broadcast_to(tgt[:, None, None, :], pts.shape[:-1] + (5,)), near)
     assert np.all(~active[own])
+
+
+def test_a_keyframe_between_the_clearance_and_the_pad_stays_feasible(wall):
+    """A keyframe 4.5 m from the wall (clear of the 4 m clearance, inside the corridor's 1 m
+    pad) keeps its stage feasible: the plane passes through it, and the plan is clear."""
+    from studykit.scene import corridor as sc
+
+    samples = sc.surface_sample(wall, [-60.0, 0.0, -60.0], [120.0, 0.0, 60.0], 1.0)
+    a = np.array([[31.5, 20.0, 0.0]])  # 4.5 m in front of the wall's face at x = 36
+    planes = sc.safe_corridors(samples, a, a, 5.0, n_planes=3, cover_m=0.4, min_clearance_m=4.0)
+    assert np.all(planes[0, :, :3] @ a[0] >= planes[0, :, 3] - 1e-9)
+    strict = sc.safe_corridors(samples, a, a, 5.0, n_planes=3, cover_m=0.4)
+    assert np.any(strict[0, :, :3] @ a[0] < strict[0, :, 3] - 0.4)  # without it, the keyframe is cut off
+    shot = _shot().with_keyframe(1, position=[31.5, 20.0, 0.0])
+    traj = plan(shot, "ang", PlannerOptions(N=20), scene=wall)
+    assert ms.clearance(traj, wall, fps=30.0).min_m >= 4.0 - 0.02
