@@ -67,11 +67,14 @@ def check_keyframes(shot: Shot, scene, clearance_m: float) -> list[KeyframeClear
     return out
 
 
-def push_out(shot: Shot, scene, clearance_m: float, extra_m: float = 0.5) -> Shot:
+def push_out(shot: Shot, scene, clearance_m: float, extra_m: float = 0.5, pad_m: float = 0.0) -> Shot:
     """``shot`` with every keyframe closer than ``clearance_m`` moved straight away from its
-    nearest scene point until it is ``clearance_m + extra_m`` clear (a warning per keyframe
-    names how far it moved); targets and angles stay. Raises :class:`ShotError` when a
-    keyframe cannot be freed in 8 steps."""
+    nearest scene point until it is ``clearance_m + pad_m + extra_m`` clear (a warning per
+    keyframe names how far it moved and its new clearance); targets and angles stay. Pass the
+    route search's ``pad_m`` (:func:`collision_free_via`): a keyframe left inside that pad would
+    make its own neighbourhood of the reference look blocked to the search. Raises
+    :class:`ShotError` when a keyframe cannot be freed in 8 steps."""
+    goal_m = clearance_m + pad_m + extra_m
     positions = shot.positions.copy()
     moved = []
     for k in _keyframe_clearances(shot, scene):
@@ -81,28 +84,29 @@ def push_out(shot: Shot, scene, clearance_m: float, extra_m: float = 0.5) -> Sho
         for _ in range(8):
             near = sd.nearest(scene, p)
             d = float(near.distance[0])
-            if d >= clearance_m + extra_m * 0.5:
+            if d >= goal_m - extra_m * 0.5:
                 break
             away = p - near.point[0]
             n = np.linalg.norm(away)
             away = np.array([0.0, 1.0, 0.0]) if n < 1e-6 else away / n
             if d < 0:
                 away = -away  # inside: the nearest surface point is the way out
-            p = p + away * (clearance_m + extra_m - d)
+            p = p + away * (goal_m - d)
         else:
-            raise ShotError(f"shot {shot.shot_id!r}: keyframe {k.index} could not be moved out of {k.object_name!r} to {clearance_m:g} m")
+            raise ShotError(f"shot {shot.shot_id!r}: keyframe {k.index} could not be moved out of {k.object_name!r} to {goal_m:g} m")
         positions[k.index] = p
-        moved.append((k, float(np.linalg.norm(p - shot.positions[k.index]))))
+        moved.append((k, float(np.linalg.norm(p - shot.positions[k.index])), d))
     if not moved:
         return shot
-    for k, dist in moved:
+    for k, dist, now_m in moved:
         warnings.warn(
             f"shot {shot.shot_id!r}: keyframe {k.index} was {k.distance_m:.2f} m from {k.object_name!r} (clearance "
-            f"{clearance_m:g} m) and was moved {dist:.2f} m away from it (PlannerOptions.push_out_keyframes)",
+            f"{clearance_m:g} m) and was moved {dist:.2f} m away from it, to {now_m:.2f} m from the scene "
+            f"(PlannerOptions.push_out_keyframes)",
             StudykitWarning,
             stacklevel=3,
         )
-    kfs = tuple(kf.replace(position=positions[i]) if i in {k.index for k, _ in moved} else kf for i, kf in enumerate(shot.keyframes))
+    kfs = tuple(kf.replace(position=positions[i]) if i in {m[0].index for m in moved} else kf for i, kf in enumerate(shot.keyframes))
     return shot.replace(keyframes=kfs)
 
 

@@ -317,7 +317,9 @@ def prepare(shot: Shot, method, options, scene) -> tuple[Shot, tuple, dict]:
     checked (``ShotError``) or pushed out (warning), the via-points of a collision-free
     reference (searched on the distance grid around the corridor) and the scene extension."""
     if options.push_out_keyframes:
-        shot = push_out(shot, scene, options.clearance_m)
+        # out beyond the route search's pad as well, or the search sees the keyframe's own
+        # neighbourhood of the reference as blocked and cannot leave it
+        shot = push_out(shot, scene, options.clearance_m, pad_m=_PAD_PER_SPACING * options.scene_resolution_m)
     else:
         check_keyframes(shot, scene, options.clearance_m)
     lo, hi = _corridor_region(shot, options)

@@ -256,3 +256,64 @@ def test_a_keyframe_between_the_clearance_and_the_pad_stays_feasible(wall):
     shot = _shot().with_keyframe(1, position=[31.5, 20.0, 0.0])
     traj = plan(shot, "ang", PlannerOptions(N=20), scene=wall)
     assert ms.clearance(traj, wall, fps=30.0).min_m >= 4.0 - 0.02
+
+
+def test_a_pushed_out_keyframe_leaves_the_route_search_its_pad(wall):
+    """A keyframe 2 m in front of the wall, pushed out only to clearance + 0.5 m, sits on the
+    route search's own pad (clearance + pad_m): the search finds the reference next to it
+    blocked in every round. Pushed out beyond that pad too, the route around the wall is found
+    and stays clear, with the moved keyframe a knot of it."""
+    shot = _shot().with_keyframe(0, position=[34.0, 20.0, 0.0])  # 2 m from the face at x = 36
+    grid = sd.distance_grid(wall, [-25.0, 0.0, -60.0], [105.0, 60.0, 60.0], 2.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", StudykitWarning)
+        on_pad = fr.push_out(shot, wall, 4.0)
+        with pytest.warns(StudykitWarning, match=r"keyframe 0 was 2\.00 m from 'wall' .* to 5\.00 m from the scene"):
+            moved = fr.push_out(shot, wall, 4.0, pad_m=0.5)
+    with pytest.raises(PlanningError, match=r"segment 0.*'wall'"):
+        fr.collision_free_via(on_pad, wall, grid, clearance_m=4.0, pad_m=0.5)
+    assert sd.signed_distance(wall, moved.positions[:1])[0] >= 4.0 + 0.5
+    via = fr.collision_free_via(moved, wall, grid, clearance_m=4.0, pad_m=0.5)
+    assert set(via) == {0}
+    pts, _, _ = fr.path_clearance(moved, grid, via)
+    assert sd.signed_distance(wall, pts).min() >= 4.0
+    np.testing.assert_allclose(pts[0], moved.positions[0])
+    np.testing.assert_allclose(moved.positions[1], shot.positions[1])
+
+
+@pytest.mark.slow
+def test_a_keyframe_pushed_out_of_an_example_building_plans_for_every_method():
+    """The case of SIM-P15-S1 (keyframe 0 1.23 m from 'building_2_2_21' in 'riverside'), made
+    small: a keyframe 1.5 m from that building's face, the next one above its far side, so the
+    route search has to leave the pushed keyframe and cross the roof. Every method plans, and
+    open3d's exact distances at 30 fps keep the clearance."""
+    from studykit import scene as scene_mod
+
+    scene = scene_mod.example("riverside")
+    building = scene.object_by_name("building_2_2_21")
+    lo, hi = scene.bounding_box(building.id)
+    mid = (lo + hi) / 2
+    target = scene.bounding_cylinder(building.id)
+
+    def keyframe(p):
+        d = target.center - p
+        return Keyframe(position=p, yaw=math.atan2(d[2], d[0]), pitch=math.atan2(d[1], math.hypot(d[0], d[2])), target=target)
+
+    near = np.array([hi[0] + 1.5, 0.6 * hi[1], mid[2]])  # in front of the building's +x face
+    above = np.array([lo[0] - 5.0, hi[1] + 12.0, mid[2]])  # over its far side
+    shot = Shot(keyframes=(keyframe(near), keyframe(above)), shot_id="near-building")
+    d0 = sd.nearest(scene, near)
+    assert 1.0 < d0.distance[0] < 2.0 and d0.object_names(scene)[0] == "building_2_2_21"
+    options = PlannerOptions(N=20, push_out_keyframes=True)
+    with pytest.raises(ShotError, match=r"keyframe 0 .* is 1\.50 m from scene object 'building_2_2_21'"):
+        plan(shot, "ang", PlannerOptions(N=20), scene=scene)
+    for method in ("ours", "ours-cf", "ang", "lookat"):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            traj = plan(shot, method, options, scene=scene)
+        assert any("keyframe 0 was 1.50 m from 'building_2_2_21'" in str(w.message) for w in caught), method
+        assert traj.stats["scene_via_points"], method  # the route search ran from the pushed keyframe
+        cl = ms.clearance(traj, scene, fps=30.0)
+        assert cl.min_m >= options.clearance_m - 0.02, (method, cl.min_m, cl.object_name)
+        start = traj.resample(30.0).position[0]
+        assert sd.signed_distance(scene, start[None])[0] >= options.clearance_m  # the moved keyframe, not the old one
