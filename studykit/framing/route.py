@@ -67,18 +67,20 @@ def check_keyframes(shot: Shot, scene, clearance_m: float) -> list[KeyframeClear
     return out
 
 
-def push_out(shot: Shot, scene, clearance_m: float, extra_m: float = 0.5, pad_m: float = 0.0) -> Shot:
-    """``shot`` with every keyframe closer than ``clearance_m`` moved straight away from its
-    nearest scene point until it is ``clearance_m + pad_m + extra_m`` clear (a warning per
-    keyframe names how far it moved and its new clearance); targets and angles stay. Pass the
-    route search's ``pad_m`` (:func:`collision_free_via`): a keyframe left inside that pad would
-    make its own neighbourhood of the reference look blocked to the search. Raises
-    :class:`ShotError` when a keyframe cannot be freed in 8 steps."""
+def push_out(shot: Shot, scene, clearance_m: float, extra_m: float = 0.5, pad_m: float = 0.0,
+             below_m: float | None = None) -> Shot:
+    """``shot`` with every keyframe closer than ``below_m`` (default ``clearance_m``) moved
+    straight away from its nearest scene point until it is ``clearance_m + pad_m + extra_m``
+    clear (a warning per keyframe names how far it moved and its new clearance); targets and
+    angles stay. Pass the route search's ``pad_m`` (:func:`collision_free_via`): a keyframe left
+    inside that pad would make its own neighbourhood of the reference look blocked to the
+    search. Raises :class:`ShotError` when a keyframe cannot be freed in 8 steps."""
     goal_m = clearance_m + pad_m + extra_m
+    below_m = clearance_m if below_m is None else float(below_m)
     positions = shot.positions.copy()
     moved = []
     for k in _keyframe_clearances(shot, scene):
-        if k.distance_m >= clearance_m:
+        if k.distance_m >= below_m:
             continue
         p = positions[k.index].copy()
         for _ in range(8):

@@ -329,7 +329,7 @@ def prepare(shot: Shot, method, options, scene) -> tuple[Shot, tuple, dict]:
         # the plain reference comes too close: search a route on the distance grid (only then
         # is one computed; kept per scene fingerprint, region and resolution)
         grid = corridor_grid(shot, scene, options)
-        via = collision_free_via(shot, scene, grid, options.clearance_m, _PAD_PER_SPACING * grid.spacing_m)
+        shot, grid, via = _route(shot, scene, options, grid)
     if via:
         # the routed corridor may reach outside the first grid
         pts = np.concatenate([np.asarray(v, float).reshape(-1, 3) for v in via.values()])
@@ -341,6 +341,32 @@ def prepare(shot: Shot, method, options, scene) -> tuple[Shot, tuple, dict]:
         occlusion = False  # the reference path always sees the target: the term could only cost time
     ext = SceneExtension(scene, samples, options.clearance_m, _SAMPLE_PAD_M, occlusion, options.occlusion_distance_m)
     return shot, (ext,), via
+
+
+def _route(shot: Shot, scene, options, grid) -> tuple[Shot, "sd.DistanceGrid", dict]:
+    """``(shot, grid, via)`` of :func:`collision_free_via`. A keyframe between ``clearance_m``
+    and ``clearance_m + pad`` is allowed, but the route search cannot leave it (its own
+    neighbourhood of the reference looks blocked): when the search fails with one there, it is
+    pushed out beyond the pad (``push_out_keyframes``, with a warning) and the search runs
+    again, or the error says which keyframe to move and how far."""
+    pad = _PAD_PER_SPACING * grid.spacing_m
+    try:
+        return shot, grid, collision_free_via(shot, scene, grid, options.clearance_m, pad)
+    except PlanningError as exc:
+        margin = options.clearance_m + pad
+        inside = [k for k in check_keyframes(shot, scene, options.clearance_m) if k.distance_m < margin]
+        if not inside:
+            raise
+        if not options.push_out_keyframes:
+            named = ", ".join(f"keyframe {k.index} ({k.distance_m:.2f} m from {k.object_name!r})" for k in inside)
+            raise PlanningError(
+                f"{exc}. {named} lies within {margin:g} m of the scene (clearance_m {options.clearance_m:g} m + the route "
+                f"search's margin {pad:g} m), where the search cannot leave it: move it at least {margin:g} m away, or "
+                f"plan with PlannerOptions(push_out_keyframes=True) to move it out (with a warning)"
+            ) from None
+    shot = push_out(shot, scene, options.clearance_m, pad_m=pad, below_m=margin)
+    grid = corridor_grid(shot, scene, options)
+    return shot, grid, collision_free_via(shot, scene, grid, options.clearance_m, _PAD_PER_SPACING * grid.spacing_m)
 
 
 def linearised_at(inst, traj: Trajectory, boost=None):

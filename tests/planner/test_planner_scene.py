@@ -281,6 +281,22 @@ def test_a_pushed_out_keyframe_leaves_the_route_search_its_pad(wall):
     np.testing.assert_allclose(moved.positions[1], shot.positions[1])
 
 
+def test_a_keyframe_inside_the_route_search_margin_is_named_or_pushed_beyond_it(wall):
+    """A keyframe 4.2 m from the wall is allowed (clearance 4 m) but sits inside the route
+    search's margin (4 + 0.5 m) while its segment must be routed round the wall: the error says
+    which keyframe to move and how far; with push_out_keyframes it is moved beyond the margin
+    (a warning) and the plan keeps the clearance by open3d's exact distances at 30 fps."""
+    shot = _shot().with_keyframe(0, position=[31.8, 20.0, 0.0])  # 4.2 m in front of the face at x = 36
+    with pytest.raises(PlanningError, match=r"keyframe 0 \(4\.20 m from 'wall'\).*at least 4\.5 m away.*push_out_keyframes=True"):
+        plan(shot, "ang", PlannerOptions(N=20), scene=wall)
+    with pytest.warns(StudykitWarning, match=r"keyframe 0 was 4\.20 m from 'wall'"):
+        traj = plan(shot, "ang", PlannerOptions(N=20, push_out_keyframes=True), scene=wall)
+    moved = traj.shot.positions[0]
+    assert sd.signed_distance(wall, moved[None])[0] >= 4.5
+    np.testing.assert_allclose(traj.shot.positions[1], shot.positions[1])
+    assert ms.clearance(traj, wall, fps=30.0).min_m >= 4.0 - 0.02
+
+
 @pytest.mark.slow
 def test_a_keyframe_pushed_out_of_an_example_building_plans_for_every_method():
     """The case of SIM-P15-S1 (keyframe 0 1.23 m from 'building_2_2_21' in 'riverside'), made
