@@ -24,14 +24,28 @@ NOTEBOOKS = demo.notebooks()
 # survey's export (the app issues random tokens and stamps real answer times): different on
 # every run by nature. The analysis computed from the export is compared.
 WALL_CLOCK_TABLES = {"timings.csv", "tracking.csv", "responses.csv"}
+# Columns of other tables that hold how long something took on this run (the editor's plan
+# time, a plan's solve time): left out of the comparison, every other column must be equal.
+WALL_CLOCK_COLUMNS = {"plan_s", "solve_time_s"}
 
 
 def _digests(root, patterns):
+    import io
+
+    import pandas as pd
+
     out = {}
     for pattern in patterns:
         for path in sorted(root.glob(pattern)):
-            if path.is_file() and path.name not in WALL_CLOCK_TABLES:
-                out[path.relative_to(root).as_posix()] = hashlib.sha256(path.read_bytes()).hexdigest()
+            if not path.is_file() or path.name in WALL_CLOCK_TABLES:
+                continue
+            data = path.read_bytes()
+            if path.suffix == ".csv" and path.relative_to(root).parts[0] == "tables":
+                table = pd.read_csv(io.BytesIO(data))
+                timed = sorted(WALL_CLOCK_COLUMNS & set(table.columns))
+                if timed:
+                    data = table.drop(columns=timed).to_csv(index=False).encode()
+            out[path.relative_to(root).as_posix()] = hashlib.sha256(data).hexdigest()
     return out
 
 
@@ -90,7 +104,7 @@ def test_every_notebook_runs_on_the_small_set(small_run):
     assert [nb["name"] for nb in record["notebooks"]] == [p.stem for p in NOTEBOOKS]
     assert all(nb["status"] == "ok" for nb in record["notebooks"]), record["notebooks"]
     for path in NOTEBOOKS:
-        executed = nbformat.read(root / "notebooks" / path.name, as_version=4)
+        executed = nbformat.read(root / "notebooks" / f"{path.stem}.ipynb", as_version=4)  # the source may be a .py script
         errors = [o for c in executed.cells if c.cell_type == "code" for o in c.outputs if o.output_type == "error"]
         assert not errors, f"{path.name}: {errors[0]['ename']}: {errors[0]['evalue']}"
         assert executed.metadata["papermill"]["parameters"]["SMALL"] is True
@@ -162,8 +176,13 @@ def test_second_run_gives_identical_tables_and_plan_files(small_run, tmp_path):
 def test_a_notebook_runs_from_the_repo_root(tmp_path):
     import papermill
 
-    nb = next(p for p in NOTEBOOKS if p.name.startswith("06"))
-    papermill.execute_notebook(str(nb), str(tmp_path / nb.name), parameters={"SMALL": True, "OUT_DIR": str(tmp_path)},
+    from studykit import study
+
+    study.placeholder_study(tmp_path / "survey", per_baseline=2)  # what notebook 05 would have built
+    source = next(p for p in NOTEBOOKS if p.name.startswith("06"))
+    nb = tmp_path / f"{source.stem}.ipynb"  # papermill executes notebook files: the jupytext source as one
+    nbformat.write(demo.read_notebook(source), nb)
+    papermill.execute_notebook(str(nb), str(nb), parameters={"SMALL": True, "OUT_DIR": str(tmp_path)},
                                cwd=str(demo.repo_root()), progress_bar=False, kernel_name="python3")
     assert (tmp_path / "tables" / "06-analysis" / "results.csv").is_file()
 
