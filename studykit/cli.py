@@ -18,9 +18,10 @@ import importlib
 import inspect
 import re
 import sys
+import warnings
 from dataclasses import dataclass
 
-from .errors import MissingDependency, StudykitError
+from .errors import MissingDependency, StudykitError, StudykitWarning
 
 __all__ = ["main", "build_parser", "COMMANDS"]
 
@@ -123,6 +124,8 @@ PHRASES: tuple[tuple[str, str], ...] = (
     ("pitch='clamp'", "--clamp-pitch"),
     ("duplicates='drop'", "--drop-duplicates"),
     ("gimbal=False", "--no-gimbal"),
+    ("plan with PlannerOptions(push_out_keyframes=True)", "plan with --push-out-keyframes"),
+    ("(PlannerOptions.push_out_keyframes)", "(--push-out-keyframes)"),
     ("format=...", "--format NAME (see `studykit io formats`)"),
 )
 
@@ -177,7 +180,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     named = {s.scene for s in shots if s.scene}
     if args.scene and named and named != {args.scene}:
         print(f"note: the file's shots say scene {', '.join(sorted(named))}; planning in --scene {args.scene}", file=sys.stderr)
-    options = PlannerOptions(N=args.stages, solver=args.solver)
+    options = PlannerOptions(N=args.stages, solver=args.solver, push_out_keyframes=args.push_out_keyframes)
     aware = scene is not None and not args.scene_free
     if scene is not None:
         print(f"planning {'in' if aware else 'scene-free (--scene-free), LOOK-AT rays from'} {scene_ref}"
@@ -276,6 +279,9 @@ def register(sub) -> None:
                         "the plans keep PlannerOptions.clearance_m from it and route around buildings (default: the file's example scene)")
     p.add_argument("--scene-free", action="store_true",
                    help="plan as the paper does, ignoring the scene's geometry (LOOK-AT still casts its rays into it)")
+    p.add_argument("--push-out-keyframes", action="store_true",
+                   help="move keyframes closer than the clearance to the scene out to it (each move is printed as a warning) "
+                        "instead of refusing the shot")
     p.add_argument("--stages", type=int, default=100, help="horizon length N")
     p.add_argument("--solver", default="ipopt", choices=["ipopt", "fatrop"], help="NLP solver")
     p.add_argument("--out", default="plans", help="output folder, created if missing")
@@ -326,6 +332,19 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+def _warning_printer(command: str, fallback):
+    """``warnings.showwarning`` for a command: a studykit warning is a message for the person
+    at the terminal (in flag terms), not a source line of the library; others as usual."""
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, StudykitWarning):
+            print(f"studykit {command}: warning: {cli_message(str(message), command)}", file=sys.stderr)
+        else:
+            fallback(message, category, filename, lineno, file, line)
+
+    return show
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     command = _command_of(argv)
@@ -339,7 +358,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        result = args.func(args)
+        with warnings.catch_warnings():
+            warnings.showwarning = _warning_printer(args.command, warnings.showwarning)
+            result = args.func(args)
     except StudykitError as exc:
         print(f"studykit {args.command}: error: {cli_message(str(exc), args.command)}", file=sys.stderr)
         return 1

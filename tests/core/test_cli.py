@@ -121,3 +121,21 @@ def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+def test_plan_refuses_a_keyframe_inside_the_clearance_or_pushes_it_out_with_a_terminal_warning(tmp_path, capsys):
+    """P01's follow-car starts 3 m above the ground of its example scene (clearance 4 m): the
+    shot is refused with the flag that fixes it; with that flag it is planned and the move is
+    a one-line warning in flag terms, not a Python source line."""
+    session = ROOT / "data" / "sessions-example" / "P01.json"
+    code = cli.main(["plan", str(session), "--method", "ang", "--stages", "20", "--out", str(tmp_path / "a"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 1 and "follow-car/ang  failed: ShotError" in err and "3.00 m from scene object 'ground'" in err
+    assert "plan with --push-out-keyframes" in err and "PlannerOptions(" not in err
+    code = cli.main(["plan", str(session), "--method", "ang", "--stages", "20", "--push-out-keyframes",
+                     "--out", str(tmp_path / "b"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 0, err
+    assert "studykit plan: warning: shot 'follow-car': keyframe 0 was 3.00 m from 'ground'" in err
+    assert "(--push-out-keyframes)" in err and ".py:" not in err
+    assert (tmp_path / "b" / "follow-car" / "ang.csv").is_file()
