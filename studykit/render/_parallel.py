@@ -23,6 +23,7 @@ import multiprocessing
 import multiprocessing.connection
 import os
 import pickle
+import signal
 import threading
 import weakref
 from collections.abc import Iterator, Sequence
@@ -105,6 +106,9 @@ def _init_worker(scene_bytes: bytes) -> None:
 
     from ._shade import set_cast_threads
 
+    # Ctrl-C (or a notebook kernel's interrupt at shutdown) goes to the whole process group:
+    # the parent handles it and closes the pool; an idle worker would only print a traceback
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     _exit_with_parent()
     _keep_freed_memory()
     # one thread per worker for both the shading kernels and open3d's casts: the workers

@@ -154,6 +154,31 @@ def test_frames_are_bit_identical_with_one_and_two_workers(cube_scene):
         np.testing.assert_array_equal(a, b)
 
 
+@pytest.mark.slow
+def test_frame_workers_leave_an_interrupt_to_their_parent(cube_scene):
+    # a notebook kernel's interrupt reaches the whole process group: idle frame workers
+    # printed a KeyboardInterrupt traceback each at the end of the demo's flight notebook
+    import os
+    import signal
+
+    from studykit.render import _parallel, close_workers
+
+    traj = linear_trajectory([-40.0, 25.0, -20.0], [0.0, 0.0, 20.0], 0.7, math.radians(20), math.radians(-20))
+    try:
+        first = list(iter_frames(cube_scene, traj, 10, (64, 36), workers=2))
+        pool = _parallel._POOL[0]
+        pids = sorted(pool.executor._processes)
+        assert len(pids) == 2
+        for pid in pids:
+            os.kill(pid, signal.SIGINT)
+        again = list(iter_frames(cube_scene, traj, 10, (64, 36), workers=2))
+        assert _parallel._POOL[0] is pool and sorted(pool.executor._processes) == pids  # the same workers, alive
+    finally:
+        close_workers()
+    for a, b in zip(first, again):
+        np.testing.assert_array_equal(a, b)
+
+
 def test_workers_argument_is_checked(cube_scene):
     traj = linear_trajectory([-40.0, 25.0, -20.0], [0.0, 0.0, 20.0], 0.2, 0.0, -0.2)
     with pytest.raises(RenderError, match="workers"):
