@@ -39,6 +39,7 @@ __all__ = [
     "quaternion_angle",
     "angle_between",
     "cylinder_surface_points",
+    "cylinder_points_many",
 ]
 
 
@@ -273,3 +274,28 @@ def cylinder_surface_points(center, radius: float, height: float, n_around: int 
     radii = radius * np.arange(n_rings) / max(n_rings, 1)
     caps = [(rr * ring + sign * height / 2 * up_) for rr in radii for sign in (1.0, -1.0)]
     return np.vstack([side] + caps + [np.array([[0.0, height / 2, 0.0], [0.0, -height / 2, 0.0]])]) + c
+
+
+def cylinder_points_many(centers, radii, heights, n_around: int = 64, n_height: int = 9, n_rings: int = 3) -> np.ndarray:
+    """(F, M, 3): :func:`studykit.geometry.cylinder_surface_points` of F cylinders, centres
+    (F, 3) m, radii and heights (F,) m; row ``i`` equals that function's result for cylinder
+    ``i`` exactly (same operations, same order)."""
+    c = np.asarray(centers, float).reshape(-1, 3)
+    r = np.asarray(radii, float).reshape(-1)
+    h = np.asarray(heights, float).reshape(-1)
+    n = len(c)
+    a = np.linspace(0.0, 2 * np.pi, n_around, endpoint=False)
+    ring = np.stack([np.cos(a), np.zeros_like(a), np.sin(a)], axis=1)
+    up_ = np.array([0.0, 1.0, 0.0])
+    # np.linspace(-h/2, h/2, n) element by element: start + arange * step, last = stop
+    lo, hi = -h / 2, h / 2
+    ys = np.linspace(lo, hi, n_height, axis=-1)  # (F, H)
+    side = (r[:, None, None, None] * ring[None, None, :, :] + ys[:, :, None, None] * up_).reshape(n, -1, 3)
+    radii_k = r[:, None] * np.arange(n_rings) / max(n_rings, 1)  # (F, R)
+    signs = np.array([1.0, -1.0])
+    offset = (signs[None, :] * h[:, None] / 2)[:, None, :, None, None] * up_  # (F, 1, 2, 1, 3)
+    caps = (radii_k[:, :, None, None, None] * ring[None, None, None, :, :] + offset).reshape(n, -1, 3)
+    ends = np.zeros((n, 2, 3))
+    ends[:, 0, 1] = h / 2
+    ends[:, 1, 1] = -h / 2
+    return np.concatenate([side, caps, ends], axis=1) + c[:, None, :]

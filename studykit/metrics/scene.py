@@ -22,7 +22,7 @@ from ..errors import ShotError
 from ..scene import Scene
 from ..scene import distance as sd
 from ..shot import Shot, Trajectory
-from ._frames import FRAME_CHUNK, cylinder_points_many
+from ..scene.sight import hidden_fraction
 
 __all__ = ["ClearanceResult", "OcclusionResult", "clearance", "occlusion", "keyframe_occlusion", "hidden_fraction", "scene_summary"]
 
@@ -75,35 +75,6 @@ def clearance(traj: Trajectory, scene, fps: float = 30.0) -> ClearanceResult:
     near = sd.nearest(scene, smp.position[k])
     return ClearanceResult(t=smp.t, distance_m=d, min_m=float(d[k]), time_s=float(smp.t[k]), point=smp.position[k],
                            object_name=near.object_names(scene)[0])
-
-
-def hidden_fraction(scene, cameras, targets, n_around: int = 24, n_height: int = 5, own_margin_m: float = 0.5) -> np.ndarray:
-    """(F,) share of each target cylinder's surface samples hidden from its camera by another
-    object. ``cameras`` (F, 3) m; ``targets`` (F, 5) ``[centre (3), radius, height]``."""
-    cams = np.asarray(cameras, float).reshape(-1, 3)
-    tg = np.asarray(targets, float).reshape(-1, 5)
-    out = np.zeros(len(cams))
-    # every frame of a chunk in one cast: the rays and the numbers are the ones of a cast per
-    # frame (the samples come from _frames, element for element cylinder_surface_points)
-    for lo in range(0, len(cams), FRAME_CHUNK):
-        cam, t = cams[lo:lo + FRAME_CHUNK], tg[lo:lo + FRAME_CHUNK]
-        c, r, h = t[:, 0:3], t[:, 3], t[:, 4]
-        # the cylinder from a little above its foot: rays that graze the ground just in front
-        # of the foot are the terrain meeting the target, not something hiding it
-        lift = np.minimum(0.1 * h + 0.5, h / 2)
-        base = c + np.stack([np.zeros_like(lift), lift / 2, np.zeros_like(lift)], axis=1)
-        pts = cylinder_points_many(base, r, h - lift, n_around=n_around, n_height=n_height, n_rings=2)
-        ray = pts - cam[:, None, :]
-        length = np.linalg.norm(ray, axis=-1)
-        hits = scene.cast(np.broadcast_to(cam[:, None, :], pts.shape).reshape(-1, 3), ray.reshape(-1, 3))
-        shape = pts.shape[:2]
-        before = hits.distance.reshape(shape) < length - own_margin_m
-        hit = hits.hit.reshape(shape)
-        q = np.where(hit[..., None], hits.point.reshape(pts.shape), c[:, None, :])
-        radial = np.hypot(q[..., 0] - c[:, None, 0], q[..., 2] - c[:, None, 2])
-        own = (radial <= r[:, None] + own_margin_m) & (np.abs(q[..., 1] - c[:, None, 1]) <= h[:, None] / 2 + own_margin_m)
-        out[lo:lo + FRAME_CHUNK] = np.mean(before & ~own, axis=1)
-    return out
 
 
 def occlusion(traj: Trajectory, scene, fps: float = 30.0, threshold: float = OCCLUDED_THRESHOLD, **sampling) -> OcclusionResult:

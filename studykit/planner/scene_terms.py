@@ -58,6 +58,7 @@ from ..framing.route import check_keyframes, collision_free_via, path_samples, p
 from ..framing.sampling import dense_samples
 from ..scene import corridor as sd_corridor
 from ..scene import distance as sd
+from ..scene.sight import hidden_fraction
 from ..shot import Shot, Trajectory
 from .costs import CostTerm
 from .instance import Extension
@@ -399,6 +400,12 @@ def occluded_stages(traj: Trajectory, scene) -> np.ndarray:
     return np.flatnonzero(hidden > _OCCLUDED_SHARE)
 
 
+def _hidden_fraction(scene, cams: np.ndarray, tgt: np.ndarray) -> np.ndarray:
+    """The metric's hidden share (:func:`studykit.scene.sight.hidden_fraction`) on fewer
+    samples (12 around × 3 heights, one cap ring): the planner asks at every stage."""
+    return hidden_fraction(scene, cams, tgt, n_around=12, n_height=3, n_rings=1)
+
+
 def _reference_occluded(shot: Shot, scene, via, n: int = 24) -> bool:
     """Does another object hide the target (as :func:`studykit.metrics.scene.occlusion`
     counts it) from any of ``n`` points of the reference path, or do its lines of sight come
@@ -413,25 +420,6 @@ def _reference_occluded(shot: Shot, scene, via, n: int = 24) -> bool:
     if np.any(hidden > _OCCLUDED_SHARE):
         return True
     return bool(np.min(sight_clearance(scene, cams, tgt[:, 0:3], tgt[:, 3], n=16)) < _SIGHT_FREE_MARGIN_M)
-
-
-def _hidden_fraction(scene, cams: np.ndarray, tgt: np.ndarray) -> np.ndarray:
-    """Share of each target cylinder's surface samples hidden behind another object (the
-    same test as the metric, on fewer samples: 12 around × 3 heights)."""
-    from ..geometry import cylinder_surface_points
-
-    out = np.zeros(len(cams))
-    for i in range(len(cams)):
-        c, rad, h = tgt[i, 0:3], tgt[i, 3], tgt[i, 4]
-        lift = min(0.1 * h + 0.5, h / 2)  # as the metric: not the foot, where the ground meets it
-        pts = cylinder_surface_points(c + [0.0, lift / 2, 0.0], rad, h - lift, n_around=12, n_height=3, n_rings=1)
-        ray = pts - cams[i]
-        length = np.linalg.norm(ray, axis=1)
-        hits = scene.cast(np.broadcast_to(cams[i], pts.shape), ray)
-        q = np.where(hits.hit[:, None], hits.point, c)
-        own = (np.hypot(q[:, 0] - c[0], q[:, 2] - c[2]) <= rad + 0.5) & (np.abs(q[:, 1] - c[1]) <= h / 2 + 0.5)
-        out[i] = float(np.mean((hits.distance < length - 0.5) & ~own))
-    return out
 
 
 def exact_clearance(traj: Trajectory, scene, samples_per_stage: int = 4) -> dict:
