@@ -92,7 +92,7 @@ def plan(
             inst = scene_terms.linearised_at(inst, ang)
         traj = _plan_checked(inst, ang, unframeable)
         if scene is not None:
-            traj = scene_terms.ensure_clear(inst, traj, scene, lambda i, w: _plan_checked(i, w, unframeable))
+            traj = scene_terms.ensure_clear(inst, traj, scene, lambda i, w: _plan_checked(i, w, unframeable, replan=False))
         stats = dict(traj.stats)
         stats["init_solve_time_s"] = ang_time
         stats["solve_time_s"] = stats["solve_time_s"] + ang_time
@@ -100,7 +100,7 @@ def plan(
         return traj.replace(stats=stats)
     traj = _plan_checked(inst, warm_start, unframeable)
     if scene is not None:
-        traj = scene_terms.ensure_clear(inst, traj, scene, lambda i, w: _plan_checked(i, w, unframeable))
+        traj = scene_terms.ensure_clear(inst, traj, scene, lambda i, w: _plan_checked(i, w, unframeable, replan=False))
     return traj
 
 
@@ -152,13 +152,13 @@ def _unframeable_scales(shot: Shot, options: PlannerOptions) -> tuple[list[int],
     return indices, scales
 
 
-def _plan_checked(inst: ProblemInstance, warm_start, unframeable) -> Trajectory:
+def _plan_checked(inst: ProblemInstance, warm_start, unframeable, replan: bool | None = None) -> Trajectory:
     """Solve, then check the motion between the stages against the row table: if a row is
     exceeded there, re-solve once with the limits also between the stages (the ``hull`` rows
     at each stage's control points, the ``midpoint`` rows at its midpoint), else raise. Records the dense numbers and the target's visibility in
-    ``stats``."""
+    ``stats``. ``replan`` as in :func:`_solve`; the re-solve is never one (see there)."""
     shot, options = inst.shot, inst.options
-    traj = _plan_once(inst, warm_start)
+    traj = _plan_once(inst, warm_start, replan)
     dense = inst.dense_check(traj)
     remedy = None
     if dense["worst_violation"] > options.dense_tolerance:
@@ -167,7 +167,7 @@ def _plan_checked(inst: ProblemInstance, warm_start, unframeable) -> Trajectory:
         # Bézier control points of each stage's motion, which keeps it everywhere in between
         first = dense
         try:
-            retry = _plan_once(inst.with_options(options.replace(midpoint_limits=True)), traj)
+            retry = _plan_once(inst.with_options(options.replace(midpoint_limits=True)), traj, replan=False)
         except PlanningError as exc:
             remedy = f"re-solving with the limits between stages failed ({exc})"
         else:
@@ -212,14 +212,14 @@ def _plan_checked(inst: ProblemInstance, warm_start, unframeable) -> Trajectory:
     return traj.replace(stats=stats)
 
 
-def _plan_once(inst: ProblemInstance, warm_start: Trajectory | None) -> Trajectory:
+def _plan_once(inst: ProblemInstance, warm_start: Trajectory | None, replan: bool | None = None) -> Trajectory:
     options = inst.options
     try:
-        traj = _solve(inst, warm_start)
+        traj = _solve(inst, warm_start, replan)
     except PlanningError as exc:
         if options.solver == "fatrop" and options.fallback_to_ipopt:
             first = str(exc)
-            traj = _solve(inst.with_options(options.replace(solver="ipopt")), warm_start)
+            traj = _solve(inst.with_options(options.replace(solver="ipopt")), warm_start, replan)
             stats = dict(traj.stats)
             stats["fallback_from"] = first
             return traj.replace(stats=stats)
@@ -236,7 +236,14 @@ def solver_stats(stats: dict) -> tuple[str, int | None, bool]:
     return status, iterations, bool(stats.get("success", False))
 
 
-def _solve(inst: ProblemInstance, warm_start) -> Trajectory:
+def _solve(inst: ProblemInstance, warm_start, replan: bool | None = None) -> Trajectory:
+    """One solve of ``inst`` from ``warm_start`` (or the cold guess). A previous solution of the
+    same method keeps its camera angles and by default (``replan=None``) is solved as a re-plan
+    (see BuiltProblem.solve: a warm IPOPT that starts from a tiny barrier parameter and keeps
+    the point where it is) — right when only the shot moved a little. A re-solve of the same
+    shot on changed constraints (the limits also between stages, re-linearised scene data)
+    passes ``replan=False``: its start violates the new rows, and the warm IPOPT took up to ten
+    times the iterations of a normal solve from the same point to restore them."""
     t_build = time.perf_counter()
     shot, method, options = inst.shot, inst.method.name, inst.options
     solver, N = options.solver, options.N
@@ -248,9 +255,10 @@ def _solve(inst: ProblemInstance, warm_start) -> Trajectory:
 
     # a previous solution of the same method is close: solve it as a re-plan (see
     # BuiltProblem.solve); another method's trajectory only seeds the path
-    replan = warm_start is not None and warm_start.method == method
+    same = warm_start is not None and warm_start.method == method
+    replan = same if replan is None else bool(replan and same)
     if warm_start is not None:
-        X0, U0 = guess_from_trajectory(warm_start, inst, keep_orientation=replan)
+        X0, U0 = guess_from_trajectory(warm_start, inst, keep_orientation=same)
     else:
         X0, U0 = cold_guess(inst, yaw0=shot.keyframes[0].yaw)
     x0 = np.clip(prob.join(X0, U0), lbx, ubx)
