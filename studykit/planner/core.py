@@ -166,11 +166,23 @@ def _plan_checked(inst: ProblemInstance, warm_start, unframeable, replan: bool |
         # stages): re-solve from this solution with every convex limit also imposed at the
         # Bézier control points of each stage's motion, which keeps it everywhere in between
         first = dense
+        mid = inst.with_options(options.replace(midpoint_limits=True))
+        wall0, cpu0 = time.perf_counter(), time.process_time()
         try:
-            retry = _plan_once(inst.with_options(options.replace(midpoint_limits=True)), traj, replan=False)
-        except PlanningError as exc:
-            remedy = f"re-solving with the limits between stages failed ({exc})"
-        else:
+            retry = _plan_once(mid, traj, replan=False)
+        except PlanningError:
+            # a normal start is faster as a rule (17-33 iterations where the re-plan solver took
+            # 50-115), but on a few shots it does not settle (SIM-P05-S2: the iteration limit) where
+            # the re-plan solver, which keeps the point where it is, does
+            lost = (time.perf_counter() - wall0, time.process_time() - cpu0)
+            try:
+                retry = _plan_once(mid, traj)
+            except PlanningError as exc:
+                retry, remedy = None, f"re-solving with the limits between stages failed ({exc})"
+            else:
+                retry = retry.replace(stats={**retry.stats, "solve_time_s": retry.stats["solve_time_s"] + lost[0],
+                                             "solve_cpu_s": retry.stats["solve_cpu_s"] + lost[1]})
+        if retry is not None:
             dense = inst.dense_check(retry)
             both = dict(retry.stats)
             for key in ("solve_time_s", "solve_cpu_s", "iterations", "setup_time_s"):

@@ -64,7 +64,7 @@ from .costs import CostTerm
 from .instance import Extension
 from .rows import PathRow
 
-__all__ = ["SceneExtension", "prepare", "linearised_at", "occluded_stages", "exact_clearance", "require_clear", "ensure_clear",
+__all__ = ["SceneExtension", "prepare", "linearised_at", "occluded_stages", "keyframe_hidden", "exact_clearance", "require_clear", "ensure_clear",
            "corridor_grid", "OCCLUSION_SCALE", "N_PLANES", "N_LINES", "SIGHT_SAMPLES"]
 
 #: Normalisation of the occlusion penalty (see the module docstring).
@@ -118,7 +118,8 @@ class SceneExtension(Extension):
     of a method reuses one build."""
 
     def __init__(self, scene, samples, clearance_m: float, pad_m: float, occlusion: bool, delta_m: float, *,
-                 n_planes: int = N_PLANES, n_lines: int = N_LINES, n_sight: int = SIGHT_SAMPLES, around=None, boost=None):
+                 n_planes: int = N_PLANES, n_lines: int = N_LINES, n_sight: int = SIGHT_SAMPLES, around=None, boost=None,
+                 keyframe_sight=None):
         self.scene, self.samples = scene, samples
         self.clearance_m = float(clearance_m)
         self.pad_m = float(pad_m)
@@ -127,10 +128,12 @@ class SceneExtension(Extension):
         self.n_planes, self.n_lines, self.n_sight = int(n_planes), int(n_lines), int(n_sight)
         self.around = around
         self.boost = boost
+        self.keyframe_sight = None if keyframe_sight is None else np.asarray(keyframe_sight, float)
         self.key = ("scene-linear", self.n_planes, self.occlusion, self.n_lines, self.n_sight)
 
     def replace(self, **changes) -> "SceneExtension":
-        kw = dict(n_planes=self.n_planes, n_lines=self.n_lines, n_sight=self.n_sight, around=self.around, boost=self.boost)
+        kw = dict(n_planes=self.n_planes, n_lines=self.n_lines, n_sight=self.n_sight, around=self.around, boost=self.boost,
+                  keyframe_sight=self.keyframe_sight)
         base = dict(scene=self.scene, samples=self.samples, clearance_m=self.clearance_m, pad_m=self.pad_m,
                     occlusion=self.occlusion, delta_m=self.delta_m)
         for k, v in changes.items():
@@ -193,6 +196,15 @@ class SceneExtension(Extension):
         return (CostTerm("occlusion", occlusion, weight=lambda o: o.w_occlusion / OCCLUSION_SCALE**2, running=True),)
 
     # -- the values ----------------------------------------------------------------------
+    def stage_sight(self, keyframe_theta, theta) -> np.ndarray:
+        """(len(theta),) in [0, 1]: how much the occlusion term asks at progress ``theta`` —
+        1 between keyframes that see their target, falling linearly to 0 towards a keyframe
+        whose own view of it is hidden (the user framed it so; fighting that view only cost
+        iterations: 90–265 on such shots, for a few per cent fewer occluded frames)."""
+        if self.keyframe_sight is None:
+            return np.ones(len(np.atleast_1d(theta)))
+        return np.interp(theta, np.asarray(keyframe_theta, float), self.keyframe_sight)
+
     def linearisation(self, instance) -> tuple[np.ndarray, np.ndarray]:
         """``(positions (N+1, 3) m, θ (N+1,) m)`` the data are computed around."""
         if self.around is not None:
@@ -215,7 +227,8 @@ class SceneExtension(Extension):
             out["sight_planes"] = tp.reshape(N + 1, -1)
             out["sight_fractions"] = frac.reshape(N + 1, -1)
             out["target_size"] = tgt[:, 3:5]
-            out["occlusion_boost"] = (np.ones(N + 1) if self.boost is None else np.asarray(self.boost, float)).reshape(N + 1, 1)
+            boost = np.ones(N + 1) if self.boost is None else np.asarray(self.boost, float)
+            out["occlusion_boost"] = (boost * self.stage_sight(instance.keyframe_theta, theta)).reshape(N + 1, 1)
         return out
 
 
@@ -338,9 +351,14 @@ def prepare(shot: Shot, method, options, scene) -> tuple[Shot, tuple, dict]:
     samples = sd_corridor.surface_sample(scene, lo - _TERRAIN_MARGIN_M, hi + _TERRAIN_MARGIN_M, _SAMPLE_SPACING_M)
     name = getattr(method, "name", method)
     occlusion = name in options.occlusion_methods and name != "ang" and options.w_occlusion > 0 and shot.has_targets
-    if occlusion and not _reference_occluded(shot, scene, via):
-        occlusion = False  # the reference path always sees the target: the term could only cost time
-    ext = SceneExtension(scene, samples, options.clearance_m, _SAMPLE_PAD_M, occlusion, options.occlusion_distance_m)
+    sight = None
+    if occlusion:
+        sight = (keyframe_hidden(shot, scene) <= _OCCLUDED_SHARE).astype(float)
+        # no keyframe sees its target (the user framed it hidden), or the reference path
+        # always sees it: the term could only cost time
+        occlusion = bool(sight.any()) and _reference_occluded(shot, scene, via)
+    ext = SceneExtension(scene, samples, options.clearance_m, _SAMPLE_PAD_M, occlusion, options.occlusion_distance_m,
+                         keyframe_sight=sight if occlusion else None)
     return shot, (ext,), via
 
 
@@ -392,12 +410,21 @@ def _stage_points(traj: Trajectory, N: int, length: float) -> tuple[np.ndarray, 
     return np.asarray(smp.states[:, model.STATE.position], float), np.clip(np.asarray(smp.theta, float) * scale, 0.0, length)
 
 
-def occluded_stages(traj: Trajectory, scene) -> np.ndarray:
+def keyframe_hidden(shot: Shot, scene) -> np.ndarray:
+    """(K,) share of each keyframe's target hidden from the keyframe (the metric's test and
+    samples, :func:`studykit.metrics.scene.keyframe_occlusion`)."""
+    return hidden_fraction(scene, shot.positions, np.stack([kf.target.vector for kf in shot.keyframes]))
+
+
+def occluded_stages(traj: Trajectory, scene, ext: "SceneExtension | None" = None) -> np.ndarray:
     """Indices of the stages of ``traj`` whose target another object hides (more than
-    :data:`studykit.metrics.scene.OCCLUDED_THRESHOLD`, as the metric counts it)."""
-    tgt = reference.target_spline(traj.shot, knots=traj.stats.get("keyframe_theta"))(traj.theta)
+    :data:`studykit.metrics.scene.OCCLUDED_THRESHOLD`, as the metric counts it) — with ``ext``
+    only where its occlusion term asks at least half (:meth:`SceneExtension.stage_sight`)."""
+    knots = traj.stats.get("keyframe_theta")
+    tgt = reference.target_spline(traj.shot, knots=knots)(traj.theta)
     hidden = _hidden_fraction(scene, traj.states[:, model.STATE.position], tgt)
-    return np.flatnonzero(hidden > _OCCLUDED_SHARE)
+    asked = np.ones(len(hidden), bool) if ext is None or knots is None else ext.stage_sight(knots, traj.theta) >= 0.5
+    return np.flatnonzero((hidden > _OCCLUDED_SHARE) & asked)
 
 
 def _hidden_fraction(scene, cams: np.ndarray, tgt: np.ndarray) -> np.ndarray:
@@ -448,14 +475,6 @@ def require_clear(traj: Trajectory, scene, options, method: str, remedy: str | N
     return ex
 
 
-def _seed(traj: Trajectory) -> Trajectory:
-    """``traj`` as the seed of a re-solve on changed scene data. Under its own method's name
-    the planner would treat it as a re-plan of the same problem (a warm IPOPT that starts
-    from a tiny barrier parameter and keeps the point where it is), which on moved corridors
-    and sight planes took up to ten times the iterations of a normal solve from the same point."""
-    return traj.replace(method=f"{traj.method} (scene re-solve seed)")
-
-
 def _scene_extension(inst) -> "SceneExtension | None":
     return next((e for e in inst.extensions if isinstance(e, SceneExtension)), None)
 
@@ -465,7 +484,8 @@ def ensure_clear(inst, traj: Trajectory, scene, resolve) -> Trajectory:
     motion between the stages (open3d), occlusion at the stages (ray casts as the metric) —
     and where it falls short re-linearise the scene's data around it (corridors, tangent
     planes; the occlusion weight ×3 on the occluded stages and their neighbours) and re-solve
-    from it through ``resolve(instance, seed) -> Trajectory`` (see :func:`_seed`), at most
+    from it through ``resolve(instance, seed) -> Trajectory`` (a normal solve from the plan, not a
+    re-plan: see ``core._solve``), at most
     ``_MAX_CLEARANCE_RESOLVES`` times for clearance and ``_MAX_OCCLUSION_RESOLVES`` for
     occlusion; then :func:`require_clear`. Solve times and iterations add up over the
     re-solves. Adds ``scene_min_clearance_m``, ``scene_min_clearance_time_s``,
@@ -477,7 +497,7 @@ def ensure_clear(inst, traj: Trajectory, scene, resolve) -> Trajectory:
     remedy, remedies = None, []
     n_clear = n_occ = 0
     ex = exact_clearance(traj, scene, o.dense_samples_per_stage)
-    occluded = occluded_stages(traj, scene) if ext is not None and ext.occlusion else np.array([], int)
+    occluded = occluded_stages(traj, scene, ext) if ext is not None and ext.occlusion else np.array([], int)
     while ext is not None:
         short = ex["min_m"] < o.clearance_m - _EXACT_TOL_M
         if short and n_clear >= _MAX_CLEARANCE_RESOLVES:
@@ -493,7 +513,7 @@ def ensure_clear(inst, traj: Trajectory, scene, resolve) -> Trajectory:
             boost[near] *= _OCCLUSION_BOOST
         retry_inst = linearised_at(inst, traj, boost)
         try:
-            retry = resolve(retry_inst, _seed(traj))
+            retry = resolve(retry_inst, traj)
         except PlanningError as exc:
             remedies.append(f"a re-solve after {why} failed ({exc})")
             break
@@ -503,7 +523,7 @@ def ensure_clear(inst, traj: Trajectory, scene, resolve) -> Trajectory:
                 both[key] = traj.stats[key] + retry.stats[key]
         n_clear, n_occ = n_clear + short, n_occ + (not short)
         ex2 = exact_clearance(retry, scene, o.dense_samples_per_stage)
-        occ2 = occluded_stages(retry, scene) if ext.occlusion else np.array([], int)
+        occ2 = occluded_stages(retry, scene, ext) if ext.occlusion else np.array([], int)
         if not short and (ex2["min_m"] < o.clearance_m - _EXACT_TOL_M or len(occ2) >= len(occluded)):
             # an occlusion re-solve that is no better (or not clear): keep the plan, pay the time
             traj = traj.replace(stats={**traj.stats, **{k: both[k] for k in ("solve_time_s", "solve_cpu_s", "iterations") if k in both}})
