@@ -40,7 +40,14 @@ With ``plan(shot, method, options, scene=...)``:
 * **reference** — via-points from :func:`studykit.framing.route.collision_free_via` (a route
   search on a distance grid, computed only when the plain reference comes closer than the
   clearance; cached per scene fingerprint, region and resolution) where the chord-length
-  spline would pass too close; the keyframes stay knots.
+  spline would pass too close; the keyframes stay knots. With the occlusion term on, also
+  via-points from :func:`studykit.framing.sightline.sight_via` where the reference stays in an
+  occluder's shadow (one shift per run of hidden samples, up or across the line of sight),
+  since the linearised term finds no way out of a long shadow from inside it.
+* **where the term asks** — per stage, 1 between keyframes that see their target (the metric's
+  test from the keyframe), falling linearly to 0 towards a keyframe whose own view is hidden,
+  and off when none sees it (:meth:`SceneExtension.stage_sight`): the user framed that view,
+  and fighting it cost 90–265 iterations for a few per cent fewer occluded frames.
 
 The data are linearised around the cold guess (the reference at the guess's progress), around
 the ``ang`` plan that seeds ``ours`` (:func:`linearised_at`), and around the previous plan in a
@@ -55,6 +62,7 @@ from .. import model
 from ..errors import PlanningError
 from ..framing import reference
 from ..framing.route import check_keyframes, collision_free_via, path_samples, push_out
+from ..framing.sightline import sight_via
 from ..framing.sampling import dense_samples
 from ..scene import corridor as sd_corridor
 from ..scene import distance as sd
@@ -344,11 +352,6 @@ def prepare(shot: Shot, method, options, scene) -> tuple[Shot, tuple, dict]:
         # is one computed; kept per scene fingerprint, region and resolution)
         grid = corridor_grid(shot, scene, options)
         shot, grid, via = _route(shot, scene, options, grid)
-    if via:
-        # the routed corridor may reach outside the first grid
-        pts = np.concatenate([np.asarray(v, float).reshape(-1, 3) for v in via.values()])
-        lo, hi = np.minimum(lo, pts.min(axis=0) - _GRID_MARGIN_M), np.maximum(hi, pts.max(axis=0) + _GRID_MARGIN_M)
-    samples = sd_corridor.surface_sample(scene, lo - _TERRAIN_MARGIN_M, hi + _TERRAIN_MARGIN_M, _SAMPLE_SPACING_M)
     name = getattr(method, "name", method)
     occlusion = name in options.occlusion_methods and name != "ang" and options.w_occlusion > 0 and shot.has_targets
     sight = None
@@ -357,6 +360,16 @@ def prepare(shot: Shot, method, options, scene) -> tuple[Shot, tuple, dict]:
         # no keyframe sees its target (the user framed it hidden), or the reference path
         # always sees it: the term could only cost time
         occlusion = bool(sight.any()) and _reference_occluded(shot, scene, via)
+    if occlusion:
+        # where the reference stays in an occluder's shadow, move it out before the solve
+        # (the local term finds no way out of a long shadow)
+        free_m = options.clearance_m + _SAMPLE_PAD_M + _PAD_PER_SPACING * options.scene_resolution_m
+        via = sight_via(shot, scene, via, free_m, keyframe_weight=sight)
+    if via:
+        # the routed corridor may reach outside the first grid
+        pts = np.concatenate([np.asarray(v, float).reshape(-1, 3) for v in via.values()])
+        lo, hi = np.minimum(lo, pts.min(axis=0) - _GRID_MARGIN_M), np.maximum(hi, pts.max(axis=0) + _GRID_MARGIN_M)
+    samples = sd_corridor.surface_sample(scene, lo - _TERRAIN_MARGIN_M, hi + _TERRAIN_MARGIN_M, _SAMPLE_SPACING_M)
     ext = SceneExtension(scene, samples, options.clearance_m, _SAMPLE_PAD_M, occlusion, options.occlusion_distance_m,
                          keyframe_sight=sight if occlusion else None)
     return shot, (ext,), via

@@ -333,3 +333,14 @@ def test_a_keyframe_pushed_out_of_an_example_building_plans_for_every_method():
         assert cl.min_m >= options.clearance_m - 0.02, (method, cl.min_m, cl.object_name)
         start = traj.resample(30.0).position[0]
         assert sd.signed_distance(scene, start[None])[0] >= options.clearance_m  # the moved keyframe, not the old one
+
+
+def test_the_occlusion_term_asks_only_towards_keyframes_that_see_their_target():
+    # linear in progress between the keyframes' flags (1: sees its target, 0: hidden)
+    from studykit.planner.scene_terms import SceneExtension
+
+    ext = SceneExtension(None, None, 4.0, 1.0, True, 2.0, keyframe_sight=[1.0, 0.0, 1.0])
+    np.testing.assert_allclose(ext.stage_sight([0.0, 10.0, 20.0], [0.0, 5.0, 10.0, 15.0, 20.0]), [1.0, 0.5, 0.0, 0.5, 1.0])
+    assert np.all(SceneExtension(None, None, 4.0, 1.0, True, 2.0).stage_sight([0.0, 1.0], [0.0, 0.5]) == 1.0)
+    # the flag survives replace() (the re-solves linearise around the plan with it)
+    np.testing.assert_array_equal(ext.replace(boost=np.ones(3)).keyframe_sight, [1.0, 0.0, 1.0])
