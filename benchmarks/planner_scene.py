@@ -9,7 +9,12 @@ Every method is planned scene-free and scene-aware (``plan(..., scene=...)``) wi
 options (N = 100) and measured independently at 30 fps with open3d's exact distances
 (:mod:`studykit.metrics.scene`): minimum clearance, occluded share (reported over the shots
 whose keyframe views are unoccluded), framing error at the keyframes, fully-in-frame share,
-solve time. Writes ``reports/bench/planner_scene.csv`` (one row per method and mode) and
+solve time, the fully-in-frame share the planner itself checks (``planned_visible_share``: the
+targets that do not fit shrunk to what fits). The occluded share is also reported apart for
+the frames between keyframes on one target and those of a target switch (see
+:func:`_occlusion_split`); a shot refused with a ``ShotError`` (a keyframe too close to the
+scene) is planned again with the error's remedy, ``push_out_keyframes``, and counted apart
+(``success_rate_with_push_out``). Writes ``reports/bench/planner_scene.csv`` (one row per method and mode) and
 ``reports/bench/planner_scene_shots.csv`` (one row per shot, method and mode), rewritten
 after every shot, so an interrupted run keeps what it measured.
 """
@@ -41,12 +46,32 @@ def _keyframe_framing(traj, fe) -> np.ndarray:
     return fe.angle_deg[idx]
 
 
+def _occlusion_split(traj, scene) -> dict:
+    """Occluded share of the frames between keyframes that frame the same target and of those
+    between keyframes that switch targets (NaN where a shot has none). In a switch the target
+    the metric tests is the interpolation of two objects' cylinders — a cylinder between them,
+    partly inside buildings or under the ground when they stand apart — so the two shares are
+    reported apart: the first is a real object hidden, the second mostly is not."""
+    from studykit.metrics import keyframe_knots
+    from studykit.metrics import scene as ms
+
+    occ = ms.occlusion(traj, scene)
+    smp = traj.resample(30.0)
+    knots = keyframe_knots(traj)
+    seg = np.clip(np.searchsorted(knots, smp.theta, side="right") - 1, 0, len(knots) - 2)
+    kfs = traj.shot.keyframes
+    same = np.array([np.allclose(kfs[j].target.vector, kfs[j + 1].target.vector) for j in range(len(kfs) - 1)])[seg]
+    share = lambda m: float(np.mean(occ.occluded[m])) if m.any() else np.nan  # noqa: E731
+    return {"same_target_frames": int(same.sum()), "switch_frames": int((~same).sum()),
+            "occluded_share_same_target": share(same), "occluded_share_switch": share(~same)}
+
+
 def measure_shot(args) -> list[dict]:
     """All methods, scene-free and scene-aware, on one shot: rows of measurements."""
     shot, scene_name, methods = args
     from studykit import metrics
     from studykit import scene as scene_mod
-    from studykit.errors import StudykitError, StudykitWarning
+    from studykit.errors import ShotError, StudykitError, StudykitWarning
     from studykit.metrics import scene as ms
     from studykit.planner import PlannerOptions, plan
 
@@ -64,10 +89,23 @@ def measure_shot(args) -> list[dict]:
                     warnings.simplefilter("ignore", StudykitWarning)
                     traj = plan(shot, method, options, scene=scene if mode == "scene" else None)
             except StudykitError as exc:
-                row.update(success=False, error=f"{type(exc).__name__}: {exc}"[:300], plan_wall_s=time.perf_counter() - start)
+                row.update(success=False, error=f"{type(exc).__name__}: {exc}"[:300], plan_wall_s=time.perf_counter() - start,
+                           planned_after_push_out=False)
+                if isinstance(exc, ShotError) and mode == "scene":
+                    # a keyframe too close to the scene: the error's own remedy, as a user would
+                    # take it (pushed out with a warning) — recorded apart, not as a success
+                    try:
+                        with warnings.catch_warnings():
+                            warnings.simplefilter("ignore", StudykitWarning)
+                            plan(shot, method, options.replace(push_out_keyframes=True), scene=scene)
+                    except StudykitError:
+                        pass
+                    else:
+                        row["planned_after_push_out"] = True
                 rows.append(row)
                 continue
-            row.update(success=True, error="", plan_wall_s=time.perf_counter() - start, plan_cpu_s=time.process_time() - cpu,
+            row.update(success=True, error="", planned_after_push_out=True, plan_wall_s=time.perf_counter() - start, plan_cpu_s=time.process_time() - cpu,
+                       planned_visible_share=traj.stats.get("planned_visible_share", np.nan),
                        solve_time_s=traj.stats["solve_time_s"], solve_cpu_s=traj.stats["solve_cpu_s"],
                        build_time_s=traj.stats.get("build_time_s", 0.0), iterations=traj.stats.get("iterations"),
                        via_segments=len(traj.stats.get("scene_via_points") or {}), scene_remedy=traj.stats.get("scene_remedy"),
@@ -87,9 +125,17 @@ def measure_shot(args) -> list[dict]:
             kf = _keyframe_framing(traj, fe)
             sc = ms.scene_summary(traj, scene, 30.0, fully_visible=vis.fully_visible)
             row.update(framing_kf_median_deg=float(np.median(kf)), framing_kf_max_deg=float(np.max(kf)),
-                       framing_median_deg=fe.median_deg, visible_share=vis.share, **{k: v for k, v in sc.items() if k != "keyframes_unoccluded"})
+                       framing_median_deg=fe.median_deg, visible_share=vis.share, **{k: v for k, v in sc.items() if k != "keyframes_unoccluded"},
+                       **_occlusion_split(traj, scene))
             rows.append(row)
     return rows
+
+
+def _pct_full(ok: pd.DataFrame) -> float:
+    """% of the plans that recorded ``planned_visible_share`` (the methods that fit targets)
+    with the target fully in frame at every dense sample; NaN when none recorded it."""
+    v = ok["planned_visible_share"].dropna() if "planned_visible_share" in ok else pd.Series(dtype=float)
+    return 100 * float((v >= 1.0).mean()) if len(v) else np.nan
 
 
 def summarise(detail: pd.DataFrame, clearance_m: float = 4.0) -> pd.DataFrame:
@@ -104,14 +150,21 @@ def summarise(detail: pd.DataFrame, clearance_m: float = 4.0) -> pd.DataFrame:
         kf_errors = ok["framing_kf_median_deg"].to_numpy() if len(ok) else np.array([np.nan])
         out.append({
             "set": shot_set, "method": method, "mode": mode, "shots": len(g), "success_rate": float(g["success"].mean()),
+            # planned as given, or after pushing a too-close keyframe out as the ShotError says
+            "success_rate_with_push_out": float(g["planned_after_push_out"].astype(bool).mean()) if "planned_after_push_out" in g else np.nan,
             "shots_below_clearance": int((ok["min_clearance_m"] < clearance_m - 0.02).sum()) if len(ok) else 0,
             "min_clearance_m": float(ok["min_clearance_m"].min()) if len(ok) else np.nan,
             "occluded_pct_unoccluded_keyframes": 100 * float(unocc["occluded_share"].mean()) if len(unocc) else np.nan,
             "shots_unoccluded_keyframes": len(unocc),
+            # the same, apart: frames between keyframes on one target / switching targets
+            "occluded_pct_unoccluded_keyframes_same_target": 100 * float(unocc["occluded_share_same_target"].mean()) if len(unocc) else np.nan,
+            "occluded_pct_unoccluded_keyframes_switch": 100 * float(unocc["occluded_share_switch"].mean()) if len(unocc) else np.nan,
             "occluded_pct_all": 100 * float(ok["occluded_share"].mean()) if len(ok) else np.nan,
             "framing_kf_median_deg": float(np.nanmedian(kf_errors)),
             "framing_kf_p95_deg": float(np.nanpercentile(kf_errors, 95)),
             "visible_pct": 100 * float(ok["visible_share"].mean()) if len(ok) else np.nan,
+            # plans fully in frame at every dense sample where the (fitted) target fits
+            "fully_in_frame_where_fits_pct": _pct_full(ok),
             "visible_unoccluded_pct": 100 * float(ok["visible_unoccluded_share"].mean()) if len(ok) else np.nan,
             "solve_median_s": float(ok["solve_time_s"].median()) if len(ok) else np.nan,
             "solve_cpu_median_s": float(ok["solve_cpu_s"].median()) if len(ok) else np.nan,

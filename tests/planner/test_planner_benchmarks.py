@@ -60,3 +60,37 @@ def test_write_then_load_round_trip(tmp_path, bench_shots):
     again = benchmarks.load(tmp_path)
     assert again == bench_shots[:2]
     assert Shot.from_dict(json.loads(paths[0].read_text())) == bench_shots[0]
+
+
+def test_planner_scene_summary_counts_what_it_says():
+    # two shots, ours only: one planned in both modes, one refused scene-aware (a keyframe
+    # too close) that plans once its keyframe is pushed out
+    import pandas as pd
+
+    from benchmarks.planner_scene import summarise
+
+    base = dict(method="ours", kind="example-study", keyframes_unoccluded=True, error="", iterations=10, build_time_s=0.0,
+                plan_wall_s=1.0, prep_s=0.1, scene_resolves=0, framing_kf_median_deg=0.5, visible_share=1.0,
+                visible_unoccluded_share=1.0)
+    rows = [
+        dict(base, shot_id="a", mode="free", success=True, planned_after_push_out=True, solve_time_s=1.0, solve_cpu_s=1.0,
+             min_clearance_m=1.0, occluded_share=0.5, occluded_share_same_target=0.2, occluded_share_switch=0.9,
+             planned_visible_share=1.0),
+        dict(base, shot_id="a", mode="scene", success=True, planned_after_push_out=True, solve_time_s=3.0, solve_cpu_s=1.5,
+             min_clearance_m=4.5, occluded_share=0.1, occluded_share_same_target=0.0, occluded_share_switch=0.4,
+             planned_visible_share=0.9),
+        dict(base, shot_id="b", mode="free", success=True, planned_after_push_out=True, solve_time_s=1.0, solve_cpu_s=1.0,
+             min_clearance_m=2.0, occluded_share=0.0, occluded_share_same_target=0.0, occluded_share_switch=float("nan"),
+             planned_visible_share=1.0),
+        dict(base, shot_id="b", mode="scene", success=False, planned_after_push_out=True, error="ShotError: ..."),
+    ]
+    t = summarise(pd.DataFrame(rows)).set_index(["set", "mode"]).loc["all"]
+    assert t.loc["scene", "success_rate"] == 0.5 and t.loc["scene", "success_rate_with_push_out"] == 1.0
+    assert t.loc["free", "shots_below_clearance"] == 2 and t.loc["scene", "shots_below_clearance"] == 0
+    assert t.loc["free", "occluded_pct_unoccluded_keyframes"] == pytest.approx(25.0)
+    assert t.loc["scene", "occluded_pct_unoccluded_keyframes_same_target"] == pytest.approx(0.0)
+    assert t.loc["scene", "occluded_pct_unoccluded_keyframes_switch"] == pytest.approx(40.0)
+    assert t.loc["free", "fully_in_frame_where_fits_pct"] == 100.0 and t.loc["scene", "fully_in_frame_where_fits_pct"] == 0.0
+    # per-shot ratios on the shots both modes planned: only "a" (3 s / 1 s wall, 1.5 s / 1 s CPU)
+    assert t.loc["scene", "scene_free_solve_ratio_median"] == pytest.approx(3.0)
+    assert t.loc["scene", "scene_free_cpu_ratio_median"] == pytest.approx(1.5)
