@@ -117,9 +117,11 @@ def run(n_shots: int | None = None, N: int = 100, solver: str = "ipopt", ours_in
                             "plan_wall_s": re_wall,
                             "iterations": re.stats["iterations"],
                             "objective_gap": re.stats["objective"] / cold.stats["objective"] - 1.0,
+                            "violation_stage": re.stats["max_violation"],
                             "violation_dense": re.stats["dense_violation"],
                             "cold_solve_s": cold.stats["solve_time_s"],
                             "cold_solve_cpu_s": cold.stats["solve_cpu_s"],
+                            "cold_iterations": cold.stats["iterations"],
                         }
                     )
                 except Exception as exc:
@@ -213,7 +215,8 @@ def _replan(shot, traj, options, ray, rng) -> dict:
         "shot_id": shot.shot_id, "success": True, "solve_s": re.stats["solve_time_s"], "solve_cpu_s": re.stats["solve_cpu_s"],
         "plan_wall_s": re_wall, "iterations": re.stats["iterations"], "cold_solve_s": cold.stats["solve_time_s"],
         "cold_solve_cpu_s": cold.stats["solve_cpu_s"], "cold_iterations": cold.stats["iterations"],
-        "objective_gap": re.stats["objective"] / cold.stats["objective"] - 1.0, "violation_dense": re.stats["dense_violation"],
+        "objective_gap": re.stats["objective"] / cold.stats["objective"] - 1.0, "violation_stage": re.stats["max_violation"],
+        "violation_dense": re.stats["dense_violation"],
     }
 
 
@@ -240,9 +243,26 @@ def _summarise_study(per_plan, replans, order):
             "cpu_median_s": float(good["solve_cpu_s"].median()), "iterations_median": float(good["iterations"].median()),
             "replan_to_cold_median": float((good["solve_s"] / good["cold_solve_s"]).median()),
             "replan_to_cold_cpu_median": float((good["solve_cpu_s"] / good["cold_solve_cpu_s"]).median()),
-            "objective_gap_max": float(good["objective_gap"].abs().max()),
+            "objective_gap_max": float(good["objective_gap"].abs().max()), **_replan_quality(good),
         })
     return pd.DataFrame(out)
+
+
+def _replan_quality(good) -> dict:
+    """What a fast re-plan must not give up, over the successful re-plans ``good``: the worst
+    solver-scaled violation at the stages and dense between them (< 0: inside the limits), the
+    share of re-plans within 1e-5 of the cold objective (a better local optimum counts), and
+    the cold solves' median iterations beside the warm ones."""
+    nan = float("nan")
+    if not len(good):
+        return {"violation_stage_max": nan, "violation_dense_max": nan, "objective_within_1e-5": nan, "cold_iterations_median": nan}
+    stage = good["violation_stage"] if "violation_stage" in good else None
+    return {
+        "violation_stage_max": float(stage.max()) if stage is not None else nan,
+        "violation_dense_max": float(good["violation_dense"].max()),
+        "objective_within_1e-5": float((good["objective_gap"] <= 1e-5).mean()),
+        "cold_iterations_median": float(good["cold_iterations"].median()) if "cold_iterations" in good else nan,
+    }
 
 
 def _machine_columns(table, cpu_start: float):
@@ -309,11 +329,11 @@ def _summarise(per_shot, replans, order):
             "solve_p90_s": float(good["solve_s"].quantile(0.9)) if len(good) else float("nan"),
             "cpu_median_s": float(good["solve_cpu_s"].median()) if len(good) else float("nan"),
             "iterations_median": float(good["iterations"].median()) if len(good) else float("nan"),
-            "violation_dense_max": float(good["violation_dense"].max()) if len(good) else float("nan"),
             "plan_wall_median_s": float(good["plan_wall_s"].median()) if len(good) else float("nan"),
             "objective_gap_max": float(good["objective_gap"].abs().max()) if len(good) else float("nan"),
             "replan_to_cold_median": float((good["solve_s"] / good["cold_solve_s"]).median()) if len(good) else float("nan"),
             "replan_to_cold_cpu_median": float((good["solve_cpu_s"] / good["cold_solve_cpu_s"]).median()) if len(good) else float("nan"),
+            **_replan_quality(good),
         }
         table = pd.concat([table, pd.DataFrame([row])], ignore_index=True)
     return table
