@@ -17,7 +17,7 @@ import numpy as np
 from ..errors import PlannerArgumentError, PlanningError, StudykitWarning
 from ..framing import reference
 from ..shot import Shot, Trajectory
-from . import checks, registry, scene_terms
+from . import checks, registry, scene_checks, scene_terms
 from .guess import cold_guess, guess_from_trajectory
 from .instance import ProblemInstance
 from .layout import U, X
@@ -92,7 +92,7 @@ def plan(
             inst = scene_terms.linearised_at(inst, ang)
         traj = _plan_checked(inst, ang, unframeable)
         if scene is not None:
-            traj = scene_terms.ensure_clear(inst, traj, scene, lambda i, w: _plan_checked(i, w, unframeable, replan=False))
+            traj = scene_checks.ensure_clear(inst, traj, scene, lambda i, w: _plan_checked(i, w, unframeable, replan=False))
         stats = dict(traj.stats)
         stats["init_solve_time_s"] = ang_time
         stats["solve_time_s"] = stats["solve_time_s"] + ang_time
@@ -100,7 +100,7 @@ def plan(
         return traj.replace(stats=stats)
     traj = _plan_checked(inst, warm_start, unframeable)
     if scene is not None:
-        traj = scene_terms.ensure_clear(inst, traj, scene, lambda i, w: _plan_checked(i, w, unframeable, replan=False))
+        traj = scene_checks.ensure_clear(inst, traj, scene, lambda i, w: _plan_checked(i, w, unframeable, replan=False))
     return traj
 
 

@@ -15,7 +15,7 @@ With ``plan(shot, method, options, scene=...)``:
   its plane through its closest point, so a fixed keyframe stays feasible). Linear in the position, so a ``hull`` row: the between-stage re-solve
   imposes it at the stage's Bézier control points, which makes it exact on the whole stage,
   and the table's dense check evaluates it between the stages with each sample's own stage
-  corridor. After the solve :func:`exact_clearance` measures the motion between the stages
+  corridor. After the solve :func:`studykit.planner.scene_checks.exact_clearance` measures the motion between the stages
   with open3d's exact distances; where it falls short the corridors are rebuilt around the
   plan and it is re-solved (at most ``_MAX_CLEARANCE_RESOLVES`` times), else a
   ``PlanningError`` names the time, the object and the distance.
@@ -63,7 +63,6 @@ from ..errors import PlanningError
 from ..framing import reference
 from ..framing.route import check_keyframes, collision_free_via, path_samples, push_out
 from ..framing.sightline import sight_via
-from ..framing.sampling import dense_samples
 from ..scene import corridor as sd_corridor
 from ..scene import distance as sd
 from ..scene.sight import hidden_fraction
@@ -72,8 +71,7 @@ from .costs import CostTerm
 from .instance import Extension
 from .rows import PathRow
 
-__all__ = ["SceneExtension", "prepare", "linearised_at", "occluded_stages", "keyframe_hidden", "exact_clearance", "require_clear", "ensure_clear",
-           "corridor_grid", "OCCLUSION_SCALE", "N_PLANES", "N_LINES", "SIGHT_SAMPLES"]
+__all__ = ["SceneExtension", "prepare", "linearised_at", "keyframe_hidden", "corridor_grid", "OCCLUSION_SCALE", "N_PLANES", "N_LINES", "SIGHT_SAMPLES"]
 
 #: Normalisation of the occlusion penalty (see the module docstring).
 OCCLUSION_SCALE = 0.05
@@ -102,16 +100,10 @@ _SAMPLE_PAD_M = 1.0
 _TERRAIN_MARGIN_M = 60.0
 # Samples farther than this (m, beyond the clearance) from a stage's guessed segment make no plane.
 _CORRIDOR_REACH_M = 30.0
-# Re-solves after the exact checks, and the occlusion weight factor on occluded stages.
-_MAX_CLEARANCE_RESOLVES = 3
-_MAX_OCCLUSION_RESOLVES = 1
-_OCCLUSION_BOOST = 3.0
 # The occlusion term is left out when the reference path sees the target with no more than
 # this share hidden anywhere and its lines of sight stay this far (m) from the scene.
 _OCCLUDED_SHARE = 0.2
 _SIGHT_FREE_MARGIN_M = 3.0
-# Tolerance (m) of the exact check (open3d works in float32).
-_EXACT_TOL_M = 0.02
 
 
 class SceneExtension(Extension):
@@ -398,7 +390,7 @@ def _route(shot: Shot, scene, options, grid) -> tuple[Shot, "sd.DistanceGrid", d
             ) from None
     shot = push_out(shot, scene, options.clearance_m, pad_m=pad, below_m=margin)
     grid = corridor_grid(shot, scene, options)
-    return shot, grid, collision_free_via(shot, scene, grid, options.clearance_m, _PAD_PER_SPACING * grid.spacing_m)
+    return shot, grid, collision_free_via(shot, scene, grid, options.clearance_m, pad)
 
 
 def linearised_at(inst, traj: Trajectory, boost=None):
@@ -429,17 +421,6 @@ def keyframe_hidden(shot: Shot, scene) -> np.ndarray:
     return hidden_fraction(scene, shot.positions, np.stack([kf.target.vector for kf in shot.keyframes]))
 
 
-def occluded_stages(traj: Trajectory, scene, ext: "SceneExtension | None" = None) -> np.ndarray:
-    """Indices of the stages of ``traj`` whose target another object hides (more than
-    :data:`studykit.metrics.scene.OCCLUDED_THRESHOLD`, as the metric counts it) — with ``ext``
-    only where its occlusion term asks at least half (:meth:`SceneExtension.stage_sight`)."""
-    knots = traj.stats.get("keyframe_theta")
-    tgt = reference.target_spline(traj.shot, knots=knots)(traj.theta)
-    hidden = _hidden_fraction(scene, traj.states[:, model.STATE.position], tgt)
-    asked = np.ones(len(hidden), bool) if ext is None or knots is None else ext.stage_sight(knots, traj.theta) >= 0.5
-    return np.flatnonzero((hidden > _OCCLUDED_SHARE) & asked)
-
-
 def _hidden_fraction(scene, cams: np.ndarray, tgt: np.ndarray) -> np.ndarray:
     """The metric's hidden share (:func:`studykit.scene.sight.hidden_fraction`) on fewer
     samples (12 around × 3 heights, one cap ring): the planner asks at every stage."""
@@ -460,103 +441,3 @@ def _reference_occluded(shot: Shot, scene, via, n: int = 24) -> bool:
     if np.any(hidden > _OCCLUDED_SHARE):
         return True
     return bool(np.min(sight_clearance(scene, cams, tgt[:, 0:3], tgt[:, 3], n=16)) < _SIGHT_FREE_MARGIN_M)
-
-
-def exact_clearance(traj: Trajectory, scene, samples_per_stage: int = 4) -> dict:
-    """The smallest exact clearance of ``traj``'s motion sampled ``samples_per_stage`` times
-    per stage: ``{"min_m", "time_s", "point", "object"}``."""
-    times, states, _ = dense_samples(traj, samples_per_stage)
-    pos = states[:, 0:3]
-    d = sd.signed_distance(scene, pos)
-    k = int(np.argmin(d))
-    near = sd.nearest(scene, pos[k])
-    return {"min_m": float(d[k]), "time_s": float(times[k]), "point": pos[k], "object": near.object_names(scene)[0]}
-
-
-def require_clear(traj: Trajectory, scene, options, method: str, remedy: str | None = None, measured: dict | None = None) -> dict:
-    """:func:`exact_clearance` (or the ``measured`` result of it); raises ``PlanningError``
-    (time, object, distance) when the plan comes closer than ``options.clearance_m``."""
-    ex = exact_clearance(traj, scene, options.dense_samples_per_stage) if measured is None else measured
-    if ex["min_m"] < options.clearance_m - _EXACT_TOL_M:
-        tried = f" (also after {remedy})" if remedy else ""
-        raise PlanningError(
-            f"shot {traj.shot.shot_id!r}, method {method!r}: the plan passes {ex['min_m']:.2f} m from scene object "
-            f"{ex['object']!r} at t = {ex['time_s']:.1f} s, position {np.round(ex['point'], 1).tolist()}, closer than "
-            f"PlannerOptions.clearance_m = {options.clearance_m:g} m{tried}; raise PlannerOptions.N, "
-            f"move a keyframe away from it, or lower PlannerOptions.clearance_m"
-        )
-    return ex
-
-
-def _scene_extension(inst) -> "SceneExtension | None":
-    return next((e for e in inst.extensions if isinstance(e, SceneExtension)), None)
-
-
-def ensure_clear(inst, traj: Trajectory, scene, resolve) -> Trajectory:
-    """Check ``traj`` (planned from ``inst``) exactly against ``scene`` — clearance on the
-    motion between the stages (open3d), occlusion at the stages (ray casts as the metric) —
-    and where it falls short re-linearise the scene's data around it (corridors, tangent
-    planes; the occlusion weight ×3 on the occluded stages and their neighbours) and re-solve
-    from it through ``resolve(instance, seed) -> Trajectory`` (a normal solve from the plan, not a
-    re-plan: see ``core._solve``), at most
-    ``_MAX_CLEARANCE_RESOLVES`` times for clearance and ``_MAX_OCCLUSION_RESOLVES`` for
-    occlusion; then :func:`require_clear`. Solve times and iterations add up over the
-    re-solves. Adds ``scene_min_clearance_m``, ``scene_min_clearance_time_s``,
-    ``scene_nearest_object``, ``scene_via_points`` (per segment), ``scene_remedy``,
-    ``scene_resolves``, ``scene_occluded_stages`` and ``scene_name`` / ``scene_clearance_m``
-    (what the flight pre-flight check holds the plan to) to the stats."""
-    o = inst.options
-    ext = _scene_extension(inst)
-    remedy, remedies = None, []
-    n_clear = n_occ = 0
-    ex = exact_clearance(traj, scene, o.dense_samples_per_stage)
-    occluded = occluded_stages(traj, scene, ext) if ext is not None and ext.occlusion else np.array([], int)
-    while ext is not None:
-        short = ex["min_m"] < o.clearance_m - _EXACT_TOL_M
-        if short and n_clear >= _MAX_CLEARANCE_RESOLVES:
-            break
-        if not short and (len(occluded) == 0 or n_occ >= _MAX_OCCLUSION_RESOLVES):
-            break
-        boost = ext.boost
-        why = f"the exact check found {ex['min_m']:.2f} m to {ex['object']!r} at t = {ex['time_s']:.1f} s" if short else \
-            f"the target was occluded at {len(occluded)} of {traj.n_stages + 1} stages"
-        if len(occluded):
-            boost = np.ones(o.N + 1) if boost is None else np.asarray(boost, float).copy()
-            near = np.unique(np.clip(occluded[:, None] + np.arange(-2, 3)[None, :], 0, o.N))
-            boost[near] *= _OCCLUSION_BOOST
-        retry_inst = linearised_at(inst, traj, boost)
-        try:
-            retry = resolve(retry_inst, traj)
-        except PlanningError as exc:
-            remedies.append(f"a re-solve after {why} failed ({exc})")
-            break
-        both = dict(retry.stats)
-        for key in ("solve_time_s", "solve_cpu_s", "iterations", "setup_time_s", "build_time_s"):
-            if key in traj.stats and key in retry.stats and traj.stats[key] is not None and retry.stats[key] is not None:
-                both[key] = traj.stats[key] + retry.stats[key]
-        n_clear, n_occ = n_clear + short, n_occ + (not short)
-        ex2 = exact_clearance(retry, scene, o.dense_samples_per_stage)
-        occ2 = occluded_stages(retry, scene, ext) if ext.occlusion else np.array([], int)
-        if not short and (ex2["min_m"] < o.clearance_m - _EXACT_TOL_M or len(occ2) >= len(occluded)):
-            # an occlusion re-solve that is no better (or not clear): keep the plan, pay the time
-            traj = traj.replace(stats={**traj.stats, **{k: both[k] for k in ("solve_time_s", "solve_cpu_s", "iterations") if k in both}})
-            remedies.append(f"a re-solve after {why} was no better ({len(occ2)} occluded stages) and was dropped")
-            continue
-        remedies.append(f"re-linearised around the plan and re-solved after {why}")
-        traj, inst, ext = retry.replace(stats=both), retry_inst, _scene_extension(retry_inst)
-        ex, occluded = ex2, occ2
-    remedy = "; ".join(remedies) or None
-    ex = require_clear(traj, scene, o, inst.method.name, remedy, ex)
-    stats = dict(traj.stats)
-    stats.update(
-        scene_name=scene.name,
-        scene_clearance_m=o.clearance_m,
-        scene_min_clearance_m=ex["min_m"],
-        scene_min_clearance_time_s=ex["time_s"],
-        scene_nearest_object=ex["object"],
-        scene_via_points={int(j): int(len(v)) for j, v in (inst.via or {}).items()},
-        scene_remedy=remedy,
-        scene_resolves=n_clear + n_occ,
-        scene_occluded_stages=int(len(occluded)),
-    )
-    return traj.replace(stats=stats)
