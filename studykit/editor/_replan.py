@@ -128,8 +128,8 @@ def plan_capturing(version: int, shot: Shot, method: str, options, scene, warm: 
                    scene_aware: bool = False) -> PlanResult:
     """Plan ``shot`` with ``method``, warm-started from ``warm`` when given (a cold solve
     if the warm one fails: a previous plan of a very different shot can mislead the solver).
-    ``scene_aware`` passes the scene to the planner (clearance rows and occlusion cost; a
-    new build per shot, see :mod:`studykit.planner.scene_terms`)."""
+    ``scene_aware`` passes the scene to the planner (clearance rows and occlusion cost, see
+    :mod:`studykit.planner.scene_terms`)."""
     from ..planner import plan
 
     ray_cast = scene.center_ray_cast if scene is not None else None

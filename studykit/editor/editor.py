@@ -59,8 +59,10 @@ class ShotEditor(Background, Outputs):
     its camera with the bearing to its target; ``clearance_m`` (default
     ``options.clearance_m``): keyframes and paths closer to the scene are warned about;
     ``scene_aware``: plan with the scene in the problem (``plan(..., scene=)``: clearance
-    rows, occlusion cost — a new problem build for every edited shot, seconds, so off by
-    default). Display the editor (or :attr:`widget`) in
+    rows, occlusion cost; the problem is built once per shape, but the scene's corridors, sight
+    planes and exact checks made a warm re-plan after a 2 m move 0.70 s median at N = 40 against
+    0.22 s scene-free on ten example-study shots, too slow to follow a drag — so off by default;
+    the clearance warnings are shown either way). Display the editor (or :attr:`widget`) in
     JupyterLab to edit with the mouse; call the methods to edit from code.
     """
 
