@@ -311,18 +311,39 @@ class BuiltProblem:
             self.warm_solver = ca.nlpsol(name, self.solver_name, self.nlp, {**self.warm_opts, **fns})
         return self.warm_solver
 
+    def warm_bounds(self, x0: np.ndarray, lbx: np.ndarray, ubx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Variable bounds ``(lbx, ubx)`` (n,) for a re-plan from ``x0`` (n,): the gimbal yaw of
+        stage 0 (rad) held at its value in ``x0``.
+
+        Only the camera yaw (quadrotor + gimbal yaw) enters the costs and rows; a constant
+        offset between the two changes neither (0.1 rad moved the objective by < 1e-11 and no
+        row at the optima of three benchmark shots), so without ``fix_initial_orientation``
+        only the barrier of the ±gimbal_yaw_max rows chooses it, and a warm solve spent
+        iterations re-centring it. Holding it keeps the previous plan's split (continuous for
+        an editor) and on the 24 benchmark re-plans cost no objective (the largest gap to a
+        cold solve 3.5e-6 → 3.7e-6, the gap smaller on 18 of them)."""
+        lbx, ubx = np.array(lbx, float), np.array(ubx, float)
+        i = X.gimbal_yaw  # stage 0's state opens the decision vector
+        lbx[i] = ubx[i] = float(np.clip(x0[i], lbx[i], ubx[i]))
+        return lbx, ubx
+
     def solve(self, x0, p, lbx, ubx, lbg, ubg, warm: bool = False) -> tuple[dict, dict, float]:
         """Run the solver from the primal guess ``x0``; returns (result arrays, solver stats
         with ``cpu_time_s``, wall time s).
 
         ``warm``: ``x0`` is a previous solution. IPOPT then keeps it where it is (tiny bound
-        push), starts from a small barrier parameter that falls monotonically and stops at a
-        looser overall tolerance (constraints as strict as a cold solve; see the options
-        ``warm_mu_init`` and ``warm_tol``). Passing the previous multipliers as well was
-        measured slower on the benchmark (fewer iterations on most shots, many more on a few)."""
+        push, the quadrotor/gimbal yaw split of stage 0 held: :meth:`warm_bounds`), starts
+        from a small barrier parameter that falls monotonically and stops at a looser overall
+        tolerance or once the objective has settled with the constraints holding (constraints
+        as strict as a cold solve; see the options ``warm_mu_init``, ``warm_tol`` and
+        ``warm_objective_change``). Passing the previous multipliers as well was measured
+        slower on the benchmark (fewer iterations on most shots, many more on a few)."""
+        warm = bool(warm and self.warm_opts is not None)
+        if warm:
+            lbx, ubx = self.warm_bounds(np.asarray(x0, float).ravel(), lbx, ubx)
         args = dict(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         with self.lock:
-            solver = self._warm() if warm and self.warm_opts is not None else self.solver
+            solver = self._warm() if warm else self.solver
             start, cpu = time.perf_counter(), time.process_time()
             try:
                 res = solver(**args)
@@ -416,8 +437,13 @@ def get_problem(spec: ProblemSpec, N: int, capacity: int, options) -> BuiltProbl
                 **opts["ipopt"], "mu_strategy": "monotone", "mu_init": options.warm_mu_init, "tol": options.warm_tol,
                 "bound_push": push, "bound_frac": push, "slack_bound_push": push, "slack_bound_frac": push,
                 # stop at the first iterate whose constraints hold to 10 × constr_viol_tol once
-                # the objective has settled (options.warm_objective_change)
-                "acceptable_iter": 1, "acceptable_tol": 0.1, "acceptable_compl_inf_tol": 1e-2,
+                # the objective has settled (options.warm_objective_change). The dual gates are
+                # loose: the last iterations of a re-plan mostly move the quadrotor/gimbal yaw
+                # split (bench-03: from iteration 5 of 12 nothing else by > 0.04 m, rad or rad/s)
+                # while the multipliers of the gimbal-yaw rows converge; an overall error of 1
+                # (was 0.1) and no complementarity gate (was 1e-2) saved 2-5 iterations on 6 of
+                # the 24 benchmark re-plans, none elsewhere, the objective gaps unchanged
+                "acceptable_iter": 1, "acceptable_tol": 1.0, "acceptable_compl_inf_tol": 1e20,
                 "acceptable_constr_viol_tol": 10 * options.constr_viol_tol, "acceptable_obj_change_tol": options.warm_objective_change,
                 # no iterative-refinement step unless a solve's residual asks for one (16 re-plans:
                 # 10 % less time, the same iterations and objectives)

@@ -61,3 +61,40 @@ def test_replan_quality_columns():
     assert q["cold_iterations_median"] == 14
     empty = _replan_quality(good.iloc[:0])
     assert all(np.isnan(v) for v in empty.values())
+
+
+def test_the_yaw_split_offset_is_free_so_the_warm_solve_may_hold_it(transition, options):
+    """The premise of BuiltProblem.warm_bounds: a constant offset between quadrotor and gimbal
+    yaw changes neither the objective nor any constraint (a cost or row on the quadrotor's own
+    heading would break it, and then holding the split would cost objective)."""
+    from studykit.model import STATE
+    from studykit.planner.instance import ProblemInstance
+
+    shot, ray, first = transition
+    inst = ProblemInstance(shot, "ours", options, ray_cast=ray)
+    prob, p = inst.problem, inst.params
+    xs = np.column_stack([first.states, first.theta, first.theta_rate, np.full(len(first.t), first.end_time)])
+    us = np.column_stack([first.inputs, first.progress_input])
+    shifted = xs.copy()
+    shifted[:, STATE.quad_yaw] += 0.1
+    shifted[:, STATE.gimbal_yaw] -= 0.1
+    f, g = prob.solver.get_function("nlp_f"), prob.solver.get_function("nlp_g")
+    w, w2 = prob.join(xs, us), prob.join(shifted, us)
+    assert float(f(w2, p)) == pytest.approx(float(f(w, p)), rel=1e-12, abs=1e-9)
+    np.testing.assert_allclose(np.asarray(g(w2, p)).ravel(), np.asarray(g(w, p)).ravel(), atol=1e-9)
+    # and the warm solve holds stage 0's gimbal yaw where the previous plan had it
+    lbx, ubx, _, _ = inst.bounds()
+    lo, hi = prob.warm_bounds(w2, lbx, ubx)
+    assert lo[STATE.gimbal_yaw] == hi[STATE.gimbal_yaw] == pytest.approx(first.states[0, STATE.gimbal_yaw] - 0.1)
+    changed = np.flatnonzero((lo != lbx) | (hi != ubx))
+    assert set(changed) <= {STATE.gimbal_yaw}
+
+
+def test_warm_replan_keeps_the_previous_yaw_split(transition, options):
+    from studykit.model import STATE
+
+    shot, ray, first = transition
+    kf = shot.keyframes[1]
+    moved = shot.with_keyframe(1, position=kf.position + np.array([0.0, 0.0, 2.0]))
+    warm = plan(moved, "ours", options, ray_cast=ray, warm_start=first)
+    assert warm.states[0, STATE.gimbal_yaw] == pytest.approx(first.states[0, STATE.gimbal_yaw], abs=1e-12)
