@@ -26,7 +26,7 @@ from . import reference
 __all__ = ["sight_via", "SHIFT_SIZES_M"]
 
 #: Shift sizes (m) tried, smallest first.
-SHIFT_SIZES_M = (3.0, 6.0, 10.0, 15.0, 22.0)
+SHIFT_SIZES_M = (3.0, 6.0, 10.0, 15.0, 22.0, 30.0)
 # Directions tried (in the frame of the run's mean line of sight: up, across, towards): up;
 # across either way; up and across either way.
 _DIRECTIONS = ((0.0, 1.0, 0.0), (1.0, 0.0, 0.0), (-1.0, 0.0, 0.0), (0.7071, 0.7071, 0.0), (-0.7071, 0.7071, 0.0))
@@ -35,8 +35,10 @@ _DIRECTIONS = ((0.0, 1.0, 0.0), (1.0, 0.0, 0.0), (-1.0, 0.0, 0.0), (0.7071, 0.70
 _SHADOW = 0.2
 _CLEARED = 0.05
 # Samples per segment, and how far (in samples) the shift eases in and out around a run.
-_PER_SEGMENT = 12
-_EASE = 2
+_PER_SEGMENT = 24
+_EASE = 3
+# Passes over the path (each looks at the path the previous one made).
+_ROUNDS = 3
 
 
 def sight_via(shot: Shot, scene, via, free_m: float, keyframe_weight=None, min_height_m: float = 0.5) -> dict[int, np.ndarray]:
@@ -47,7 +49,19 @@ def sight_via(shot: Shot, scene, via, free_m: float, keyframe_weight=None, min_h
     is, e.g. towards a keyframe whose own view is hidden); shifted
     points stay ``min_height_m`` above y = 0. The segments with no run to shift keep their
     via-points as given."""
-    via = {int(j): np.asarray(v, float).reshape(-1, 3) for j, v in (via or {}).items()}
+    out = {int(j): np.asarray(v, float).reshape(-1, 3) for j, v in (via or {}).items()}
+    for _ in range(_ROUNDS):
+        # a shift changes the path next to the run (the spline through the new points) and the
+        # run's neighbours: look again at the path with the new via-points
+        new = _one_round(shot, scene, out, free_m, keyframe_weight, min_height_m)
+        if all(j in out and len(new[j]) == len(out[j]) and np.array_equal(new[j], out[j]) for j in new) and new.keys() == out.keys():
+            break
+        out = new
+    return out
+
+
+def _one_round(shot: Shot, scene, via: dict, free_m: float, keyframe_weight, min_height_m: float) -> dict[int, np.ndarray]:
+    """One pass of :func:`sight_via` over the segments of the reference with ``via``."""
     r = reference.route(shot, via or None)
     path = reference.path_spline(shot, r)
     target = reference.target_spline(shot, knots=r.keyframe_knots)
