@@ -152,6 +152,33 @@ def test_between_stage_violation_is_remedied(tower_shot, options):
     assert traj.stats["dense_remedy"] is not None and "re-solved with the limits also between stages" in traj.stats["dense_remedy"]
     assert metrics.feasibility(traj)["worst_violation"] <= coarse.dense_tolerance
     assert traj.stats["dense_violation"] <= coarse.dense_tolerance
+    # the re-solve starts IPOPT normally from the first solution, not as a re-plan
+    assert traj.stats["replan_solver"] is False
+
+
+def test_between_stage_resolve_falls_back_to_the_replan_solver(tower_shot, options, monkeypatch):
+    # when the normal start of the re-solve does not settle, the re-plan solver (which keeps the
+    # point where it is) gets the same problem, and the lost attempt's time is counted
+    from studykit.errors import PlanningError
+    from studykit.planner import core
+
+    coarse = options.replace(N=8, limit_margin=0.0)
+    real = core._plan_once
+    calls = []
+
+    def failing_normal_start(inst, warm_start, replan=None):
+        calls.append((inst.options.midpoint_limits, replan))
+        if inst.options.midpoint_limits and replan is False:
+            raise PlanningError("stand-in: the iteration limit")
+        return real(inst, warm_start, replan)
+
+    monkeypatch.setattr(core, "_plan_once", failing_normal_start)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", StudykitWarning)
+        traj = plan(tower_shot, "ours", coarse)
+    assert calls == [(False, None), (True, False), (True, None)]
+    assert traj.stats["replan_solver"] is True and "re-solved with the limits also between stages" in traj.stats["dense_remedy"]
+    assert traj.stats["dense_violation"] <= coarse.dense_tolerance
 
 
 def test_between_stage_violation_raises_with_quantity_time_and_hint(tower_shot):
