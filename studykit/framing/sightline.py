@@ -37,6 +37,8 @@ _CLEARED = 0.05
 # Samples per segment, and how far (in samples) the shift eases in and out around a run.
 _PER_SEGMENT = 24
 _EASE = 3
+# Every how many shifted samples becomes a via-point.
+_STRIDE = 3
 # Passes over the path (each looks at the path the previous one made).
 _ROUNDS = 3
 
@@ -95,6 +97,11 @@ def _one_round(shot: Shot, scene, via: dict, free_m: float, keyframe_weight, min
         keep = moved & (sd.signed_distance(scene, pts) >= free_m) & (pts[:, 1] >= min_height_m)
         if not keep.any():
             continue
+        # every _STRIDE-th shifted sample and the last: the spline through them follows the
+        # shifted path, and every via-point costs the problem a spline segment
+        idx = np.flatnonzero(keep)
+        keep = np.zeros_like(keep)
+        keep[np.unique(np.concatenate([idx[::_STRIDE], idx[-1:]]))] = True
         old = via.get(j, np.zeros((0, 3)))
         old_theta = _theta_of(path, theta, old)
         merged_theta = np.concatenate([old_theta, theta[keep]])

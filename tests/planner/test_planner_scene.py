@@ -344,3 +344,55 @@ def test_the_occlusion_term_asks_only_towards_keyframes_that_see_their_target():
     assert np.all(SceneExtension(None, None, 4.0, 1.0, True, 2.0).stage_sight([0.0, 1.0], [0.0, 0.5]) == 1.0)
     # the flag survives replace() (the re-solves linearise around the plan with it)
     np.testing.assert_array_equal(ext.replace(boost=np.ones(3)).keyframe_sight, [1.0, 0.0, 1.0])
+
+
+def _shadow_shot(z_end: float) -> tuple[Scene, Shot]:
+    """A 10 m high wall (x 10..20, |z| < 15) between a path along x = 0 and a tower at x = 40
+    (the sightline tests' geometry): from z = ±40 the tower is in view, from the middle not."""
+    scene = _scene(("wall", (10.0, 20.0, 0.0, 10.0, -15.0, 15.0)), ("tower", (38.0, 42.0, 0.0, 10.0, -2.0, 2.0)), name="shadow")
+    target = Target(center=[40.0, 5.0, 0.0], radius=2.0 * math.sqrt(2.0), height=10.0, name="tower", object_id=2)
+    kfs = tuple(Keyframe(position=[0.0, 5.0, z], yaw=math.atan2(-z, 40.0), pitch=0.0, target=target) for z in (-40.0, z_end))
+    return scene, Shot(keyframes=kfs, shot_id="shadow")
+
+
+def test_prepare_moves_the_reference_out_of_a_shadow_the_keyframes_do_not_stand_in():
+    from studykit.planner import scene_terms
+
+    scene, shot = _shadow_shot(40.0)
+    opts = PlannerOptions(N=20, clearance_m=2.0)
+    _, (ext,), via = scene_terms.prepare(shot, "ours", opts, scene)
+    assert ext.occlusion and np.array_equal(ext.keyframe_sight, [1.0, 1.0])
+    assert 0 in via and len(via[0]) > 0  # the shadow in the middle is flown round
+    # ang has no occlusion term, so no via-points for the view either (its path is clear)
+    _, (ext_ang,), via_ang = scene_terms.prepare(shot, "ang", opts, scene)
+    assert not ext_ang.occlusion and via_ang == {}
+
+
+def test_prepare_leaves_the_occlusion_term_out_when_no_keyframe_sees_its_target():
+    from studykit.planner import scene_terms
+
+    scene, shot = _shadow_shot(40.0)
+    # both keyframes in the wall's shadow (z = -5 and 5, behind it): the user framed it hidden
+    hidden = shot.replace(keyframes=tuple(k.replace(position=np.array([0.0, 5.0, z])) for k, z in zip(shot.keyframes, (-5.0, 5.0))))
+    assert np.all(scene_terms.keyframe_hidden(hidden, scene) > 0.2)
+    _, (ext,), via = scene_terms.prepare(hidden, "ours", PlannerOptions(N=20, clearance_m=2.0), scene)
+    assert not ext.occlusion and ext.keyframe_sight is None and via == {}
+
+
+def test_ours_flies_round_the_shadow_that_hides_the_target_from_the_straight_path():
+    # scene-free, the path runs through the wall's shadow; scene-aware, ours keeps the tower
+    # in view (the metric's own occlusion test at 30 fps) with its keyframes where they were
+    scene, shot = _shadow_shot(40.0)
+    opts = PlannerOptions(N=20, clearance_m=2.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", StudykitWarning)
+        free = plan(shot, "ours", opts)
+        aware = plan(shot, "ours", opts, scene=scene)
+    occ_free, occ_aware = ms.occlusion(free, scene), ms.occlusion(aware, scene)
+    assert occ_free.occluded.mean() > 0.2
+    assert occ_aware.occluded.mean() <= 0.05
+    # it starts at the first keyframe; the end is soft in the contouring formulation (the
+    # lag error's weight): within a metre of the last
+    np.testing.assert_allclose(aware.states[0, 0:3], shot.positions[0], atol=1e-6)
+    assert np.linalg.norm(aware.states[-1, 0:3] - shot.positions[-1]) < 1.0
+    assert ms.clearance(aware, scene).min_m >= 2.0 - 0.02
