@@ -46,8 +46,11 @@ class PlannerOptions:
     # at (constraint violation stays at constr_viol_tol); see problem.BuiltProblem.solve. A
     # warm solve also stops once the objective changes by less than warm_objective_change
     # (relative) in an iteration with the constraints within 10 × constr_viol_tol (on 16
-    # benchmark re-plans: 8 instead of 10 iterations, the same objective gap to a cold solve)
-    warm_mu_init: float = 1e-5
+    # benchmark re-plans: 8 instead of 10 iterations, the same objective gap to a cold solve).
+    # warm_mu_init 1e-6 (was 1e-5, with the yaw split held, problem.BuiltProblem.warm_bounds):
+    # objective gaps to a cold solve 10x smaller (benchmark set at most 3.7e-6 -> 1.7e-6, 59
+    # -> 60 of the example study's 60 within 1e-5) at the same median time
+    warm_mu_init: float = 1e-6
     warm_tol: float = 1e-4
     warm_objective_change: float = 1e-5
 

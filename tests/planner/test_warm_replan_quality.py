@@ -39,7 +39,7 @@ def test_warm_replan_after_a_2m_move_matches_a_cold_solve(transition, options):
     warm = plan(moved, "ours", options, ray_cast=ray, warm_start=first)
     cold = plan(moved, "ours", options, ray_cast=ray)
     assert warm.stats["replan_solver"] and not cold.stats["replan_solver"]
-    # measured 7 against 12 iterations and a gap of 6e-7 at N = 30
+    # measured 7 against 12 iterations and a gap of 6e-8 at N = 30
     assert warm.stats["iterations"] < cold.stats["iterations"]
     assert warm.stats["objective"] == pytest.approx(cold.stats["objective"], rel=1e-5)
     assert warm.stats["max_violation"] <= options.max_violation
