@@ -318,10 +318,13 @@ class BuiltProblem:
         Only the camera yaw (quadrotor + gimbal yaw) enters the costs and rows; a constant
         offset between the two changes neither (0.1 rad moved the objective by < 1e-11 and no
         row at the optima of three benchmark shots), so without ``fix_initial_orientation``
-        only the barrier of the ±gimbal_yaw_max rows chooses it, and a warm solve spent
-        iterations re-centring it. Holding it keeps the previous plan's split (continuous for
-        an editor) and on the 24 benchmark re-plans cost no objective (the largest gap to a
-        cold solve 3.5e-6 → 3.7e-6, the gap smaller on 18 of them)."""
+        only the ±gimbal_yaw_max bounds choose it — through IPOPT's barrier while they are
+        inactive (a warm solve spent iterations re-centring it), exactly where the gimbal's
+        yaw spans its range. Holding it keeps the previous plan's split (continuous for an
+        editor); it is a restriction only in the second case, and on the 24 benchmark
+        re-plans cost no objective (the largest gap to a cold solve 3.5e-6 → 3.7e-6, the gap
+        smaller on 18; a cold solve with the offset held at 0 instead came out up to 8e-6
+        worse)."""
         lbx, ubx = np.array(lbx, float), np.array(ubx, float)
         i = X.gimbal_yaw  # stage 0's state opens the decision vector
         lbx[i] = ubx[i] = float(np.clip(x0[i], lbx[i], ubx[i]))
