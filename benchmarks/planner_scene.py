@@ -66,6 +66,23 @@ def _occlusion_split(traj, scene) -> dict:
             "occluded_share_same_target": share(same), "occluded_share_switch": share(~same)}
 
 
+def _visible_where_fits(traj) -> tuple[float, float]:
+    """``(share of dense samples from which the whole target fits the image at some gimbal
+    pitch, share of those with it fully in frame)`` — the issue's "fully in frame where it
+    fits", read per sample from where the camera is (4 samples per stage; NaN when it fits
+    nowhere). A keyframe placed so close to a tall target that it cannot fit makes its
+    neighbourhood count as "does not fit" rather than as a crop."""
+    from studykit.framing import reference
+    from studykit.planner import checks
+
+    shot = traj.shot
+    seen = checks.dense_visibility(traj, reference.target_spline(shot, knots=traj.stats.get("keyframe_theta")), 4)
+    pitch = (shot.limits.gimbal_pitch_min, shot.limits.gimbal_pitch_max)
+    fits = np.array([checks.fit_scale(p, t, shot.fov_y, shot.aspect, 0.0, pitch)[0] >= 1.0
+                     for p, t in zip(seen["positions"], seen["targets"])])
+    return float(fits.mean()), (float(seen["inside"][fits].mean()) if fits.any() else float("nan"))
+
+
 def measure_shot(args) -> list[dict]:
     """All methods, scene-free and scene-aware, on one shot: rows of measurements."""
     shot, scene_name, methods = args
@@ -127,6 +144,8 @@ def measure_shot(args) -> list[dict]:
             row.update(framing_kf_median_deg=float(np.median(kf)), framing_kf_max_deg=float(np.max(kf)),
                        framing_median_deg=fe.median_deg, visible_share=vis.share, **{k: v for k, v in sc.items() if k != "keyframes_unoccluded"},
                        **_occlusion_split(traj, scene))
+            if method == "ours":  # the framing target of the issue is ours' (0.5 s per plan)
+                row["fits_share"], row["visible_where_fits_share"] = _visible_where_fits(traj)
             rows.append(row)
     return rows
 
@@ -165,6 +184,9 @@ def summarise(detail: pd.DataFrame, clearance_m: float = 4.0) -> pd.DataFrame:
             "visible_pct": 100 * float(ok["visible_share"].mean()) if len(ok) else np.nan,
             # plans fully in frame at every dense sample where the (fitted) target fits
             "fully_in_frame_where_fits_pct": _pct_full(ok),
+            # per sample: fully in frame where the whole target fits from the camera's position
+            "visible_where_fits_pct": 100 * float(ok["visible_where_fits_share"].mean()) if "visible_where_fits_share" in ok and ok["visible_where_fits_share"].notna().any() else np.nan,
+            "plans_fully_visible_where_fits_pct": 100 * float((ok["visible_where_fits_share"].dropna() >= 1.0).mean()) if "visible_where_fits_share" in ok and ok["visible_where_fits_share"].notna().any() else np.nan,
             "visible_unoccluded_pct": 100 * float(ok["visible_unoccluded_share"].mean()) if len(ok) else np.nan,
             "solve_median_s": float(ok["solve_time_s"].median()) if len(ok) else np.nan,
             "solve_cpu_median_s": float(ok["solve_cpu_s"].median()) if len(ok) else np.nan,

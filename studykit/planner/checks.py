@@ -163,7 +163,8 @@ def dense_visibility(traj: Trajectory, target_reference, samples_per_stage: int 
     Uses the exact plane distances of :func:`studykit.planner.terms.cylinder_plane_distances`
     on the unshrunk frustum (equal to dense surface sampling, see the tests). Returns
     ``{"share": fraction of samples fully visible, "stage_share": the same at the stages,
-    "first_crop_time_s": time of the first cropped sample or NaN}``."""
+    "first_crop_time_s": time of the first cropped sample or NaN, "inside": (M,) bool per
+    sample, "times": (M,) s, "positions": (M, 3) m, "targets": (M, 5)}``."""
     shot = traj.shot
     times, states, theta = dense_samples(traj, samples_per_stage)
     s = Samples(t=times, states=states, theta=theta, theta_rate=np.zeros_like(theta))
@@ -179,4 +180,8 @@ def dense_visibility(traj: Trajectory, target_reference, samples_per_stage: int 
         "share": float(np.mean(inside)),
         "stage_share": float(np.mean(stage)),
         "first_crop_time_s": float(times[crop[0]]) if len(crop) else float("nan"),
+        "inside": inside,
+        "times": times,
+        "positions": s.position,
+        "targets": ft,
     }

@@ -75,10 +75,10 @@ def test_planner_scene_summary_counts_what_it_says():
     rows = [
         dict(base, shot_id="a", mode="free", success=True, planned_after_push_out=True, solve_time_s=1.0, solve_cpu_s=1.0,
              min_clearance_m=1.0, occluded_share=0.5, occluded_share_same_target=0.2, occluded_share_switch=0.9,
-             planned_visible_share=1.0),
+             planned_visible_share=1.0, visible_where_fits_share=1.0),
         dict(base, shot_id="a", mode="scene", success=True, planned_after_push_out=True, solve_time_s=3.0, solve_cpu_s=1.5,
              min_clearance_m=4.5, occluded_share=0.1, occluded_share_same_target=0.0, occluded_share_switch=0.4,
-             planned_visible_share=0.9),
+             planned_visible_share=0.9, visible_where_fits_share=0.8),
         dict(base, shot_id="b", mode="free", success=True, planned_after_push_out=True, solve_time_s=1.0, solve_cpu_s=1.0,
              min_clearance_m=2.0, occluded_share=0.0, occluded_share_same_target=0.0, occluded_share_switch=float("nan"),
              planned_visible_share=1.0),
@@ -91,6 +91,9 @@ def test_planner_scene_summary_counts_what_it_says():
     assert t.loc["scene", "occluded_pct_unoccluded_keyframes_same_target"] == pytest.approx(0.0)
     assert t.loc["scene", "occluded_pct_unoccluded_keyframes_switch"] == pytest.approx(40.0)
     assert t.loc["free", "fully_in_frame_where_fits_pct"] == 100.0 and t.loc["scene", "fully_in_frame_where_fits_pct"] == 0.0
+    # the per-sample measure is over the plans that have it (only shot a)
+    assert t.loc["scene", "visible_where_fits_pct"] == pytest.approx(80.0)
+    assert t.loc["free", "plans_fully_visible_where_fits_pct"] == 100.0 and t.loc["scene", "plans_fully_visible_where_fits_pct"] == 0.0
     # per-shot ratios on the shots both modes planned: only "a" (3 s / 1 s wall, 1.5 s / 1 s CPU)
     assert t.loc["scene", "scene_free_solve_ratio_median"] == pytest.approx(3.0)
     assert t.loc["scene", "scene_free_cpu_ratio_median"] == pytest.approx(1.5)
