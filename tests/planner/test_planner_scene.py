@@ -16,12 +16,7 @@ from studykit.metrics import scene as ms
 from studykit.planner import PlannerOptions, plan
 from studykit.scene import Scene, SceneObject
 from studykit.scene import distance as sd
-
-
-def _box(x0, x1, y0, y1, z0, z1):
-    v = np.array([[x, y, z] for x in (x0, x1) for y in (y0, y1) for z in (z0, z1)], dtype=float)
-    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]  # wound outwards
-    return v, np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))])
+from tests._meshes import box as _box
 
 
 def _scene(*boxes, name="walls") -> Scene:
