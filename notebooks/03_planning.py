@@ -67,8 +67,12 @@ out.note(f"{len(plans)} of {len(result)} plans solved ({result.n_cached} from th
          f"{len(failed)} failed" + (" (listed below with their reasons)." if len(failed) else "."))
 if len(failed):
     out.table(failed, "failed", "Plans that failed, with the full reason", key=5)
+warned = workflow.plan_warnings(result)  # what the planner warned about, per plan
+if len(warned):
+    out.table(warned, "warnings", "The planner's warnings (keyframes too close to a target to frame it whole, crops)")
 out.table(workflow.timings_table(plans), "timings", "Solver wall-clock times (differ between runs)")
-failed
+display(failed)
+display(warned.groupby("method")["shot_id"].nunique().rename("plans with warnings") if len(warned) else "no planner warnings")
 
 # %% [markdown]
 # ## Fig. 6: one shot, every method

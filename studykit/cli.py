@@ -212,6 +212,9 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         print("nothing to plan", file=sys.stderr)
         return 1
     result = batch.run(jobs, executor=batch.SerialExecutor(), cache=False, progress=not args.quiet, errors="collect")
+    # the planner's warnings come back with each plan (batch.planning._plan): one line each
+    for text in workflow.plan_warnings(result)["warning"]:
+        warnings.warn(text, StudykitWarning, stacklevel=1)
     table = _shots_table(shots)
     plans = workflow.plans_table(result, table)
     out = Path(args.out)

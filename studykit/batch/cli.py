@@ -110,6 +110,14 @@ def _plan(args) -> int:
         workflow.save_plans(plans, args.out, options)
         print(f"{len(plans)} of {len(result)} plans written to {args.out} ({result.n_cached} from the cache, "
               f"{result.wall_s:.1f} s)")
+        # the planner's warnings came back with the plans (see batch.planning._plan): shown
+        # here as the command shows its own, one line each
+        import warnings
+
+        from ..errors import StudykitWarning
+
+        for text in workflow.plan_warnings(result)["warning"]:
+            warnings.warn(text, StudykitWarning, stacklevel=1)
         if args.metrics is not None and len(plans):
             from .._atomic import atomic_open as atomic_write
 

@@ -31,15 +31,28 @@ def scene_inputs(ref: str | None) -> Any:
 
 def _plan(shot, method: str, options, scene: str | None, scene_aware: bool = False):
     """Worker side of a plan job: load the scene once per process, then plan (in the scene:
-    clearance, occlusion, routed reference, when ``scene_aware``)."""
+    clearance, occlusion, routed reference, when ``scene_aware``). The planner's
+    :class:`~studykit.errors.StudykitWarning` s travel with the plan, in
+    ``stats["warnings"]`` (each message once, in order): a worker's stderr reaches neither the
+    caller nor a notebook's cell in order, and 240 plans printed them as a wall of text."""
+    import warnings
+
     from .. import planner
+    from ..errors import StudykitWarning
 
     kwargs: dict[str, Any] = {}
     if scene is not None and scene_aware:
         kwargs["scene"] = load_scene_ref(scene)
     elif scene is not None:
         kwargs["ray_cast"] = load_scene_ref(scene).center_ray_cast
-    return planner.plan(shot, method, options, **kwargs)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", StudykitWarning)
+        traj = planner.plan(shot, method, options, **kwargs)
+    ours = list(dict.fromkeys(str(w.message) for w in caught if issubclass(w.category, StudykitWarning)))
+    for w in caught:
+        if not issubclass(w.category, StudykitWarning):
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return traj.replace(stats={**traj.stats, "warnings": ours})
 
 
 def plan_job(shot, method: str, options=None, scene: str | None = None, name: str | None = None, scene_aware: bool = False) -> Job:

@@ -38,6 +38,7 @@ __all__ = [
     "save_sessions",
     "plans_table",
     "failed_plans",
+    "plan_warnings",
     "representative_shot",
     "save_plans",
     "load_plans",
@@ -188,6 +189,20 @@ def failed_plans(result):
             shot_id, _, method = name.rpartition("/")
             rows.append({"shot_id": shot_id, "method": method, "reason": str(r.error or "unknown error")})
     return pd.DataFrame(rows, columns=["shot_id", "method", "reason"])
+
+
+def plan_warnings(result):
+    """The planner's warnings of a planning batch (``stats["warnings"]`` of each plan, see
+    :func:`studykit.batch.plan_all`): ``shot_id, method, warning``, one row per plan and
+    message — a keyframe too close to a tall target, a target cropped between stages."""
+    import pandas as pd
+
+    rows = []
+    for name, job in result.succeeded.items():
+        shot_id, _, method = name.rpartition("/")
+        for text in (getattr(job.value, "stats", None) or {}).get("warnings") or ():
+            rows.append({"shot_id": shot_id, "method": method, "warning": text})
+    return pd.DataFrame(rows, columns=["shot_id", "method", "warning"])
 
 
 def representative_shot(plans, methods: Sequence[str], *, reference: str = "ours", baseline: str = "ang") -> tuple[str, float, int]:

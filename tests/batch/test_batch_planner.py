@@ -104,3 +104,29 @@ def test_plan_jobs_scene_aware_reaches_the_job_and_its_cache_key(shots, options)
     assert (free[0].kwargs["scene_aware"], aware[0].kwargs["scene_aware"]) == (False, True)
     # a scene-aware plan is another plan: it must not be served from a scene-free cache entry
     assert free[0].key != aware[0].key
+
+
+def test_planner_warnings_travel_with_the_plan(recwarn):
+    # a keyframe 20 m from a 40 m tower cannot frame it whole: the planner warns, and in a
+    # batch the warning arrives in stats["warnings"] (each message once) and in the workflow's
+    # table, not on a worker's stderr
+    import math
+
+    from studykit import Keyframe, Shot, Target
+    from studykit.errors import StudykitWarning
+    from studykit.pipeline import workflow
+
+    tower = Target(center=[60.0, 20.0, 0.0], radius=5.0, height=40.0, name="tower")
+    shot = Shot(keyframes=(
+        Keyframe(position=[0.0, 25.0, -40.0], yaw=math.radians(40), pitch=math.radians(-5), target=tower),
+        Keyframe(position=[45.0, 35.0, 10.0], yaw=math.radians(-60), pitch=math.radians(-15), target=tower),
+    ), shot_id="tower")
+    result = batch.plan_all([shot], ["ours", "ang"], planner.PlannerOptions(N=20), executor="serial", cache=False, progress=False)
+    ours = result.values()["tower/ours"].stats["warnings"]
+    assert any("keyframe 1" in w and "cannot be framed whole" in w for w in ours)
+    assert len(ours) == len(set(ours))
+    assert result.values()["tower/ang"].stats["warnings"] == []  # ang does not fit targets
+    assert not [w for w in recwarn if issubclass(w.category, StudykitWarning)]
+    table = workflow.plan_warnings(result)
+    assert list(table.columns) == ["shot_id", "method", "warning"]
+    assert set(table["method"]) == {"ours"} and len(table) == len(ours)
