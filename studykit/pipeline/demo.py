@@ -224,6 +224,10 @@ def _run_all(chosen, executed, common, record, previous, run_path, kernel, progr
                 cwd=str(executed),
                 progress_bar=progress,
                 request_save_on_cell_execute=False,
+                # the kernel's own log (the TCP-transport notice, comm targets a headless run
+                # has no front end for) printed two lines per notebook into the demo's
+                # output; a cell's error still reaches the notebook and fails the run
+                extra_arguments=["--IPKernelApp.log_level=CRITICAL"],
             )
         except Exception as exc:  # papermill wraps the cell's error; name the notebook and cell
             entry.update(status="failed", seconds=time.perf_counter() - t0, error=_failure(nb, exc))
