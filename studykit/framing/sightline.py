@@ -34,9 +34,11 @@ _DIRECTIONS = ((0.0, 1.0, 0.0), (1.0, 0.0, 0.0), (-1.0, 0.0, 0.0), (0.7071, 0.70
 # cleared at or below _CLEARED (margin for the motion between the samples).
 _SHADOW = 0.2
 _CLEARED = 0.05
-# Samples per segment, and how far (in samples) the shift eases in and out around a run.
+# Samples per segment; the shift eases in and out over at least _EASE samples and at least
+# _RAMP_PER_M metres of path per metre of shift (a gentle bend, not a step in the path).
 _PER_SEGMENT = 24
 _EASE = 3
+_RAMP_PER_M = 4.0
 # Every how many shifted samples becomes a via-point.
 _STRIDE = 3
 # Passes over the path (each looks at the path the previous one made).
@@ -70,7 +72,13 @@ def _one_round(shot: Shot, scene, via: dict, free_m: float, keyframe_weight, min
     kt = r.keyframe_knots
     out = dict(via)
     for j in range(len(shot.keyframes) - 1):
+        if not np.allclose(shot.keyframes[j].target.vector, shot.keyframes[j + 1].target.vector):
+            # a target switch: what the planner frames in between is the interpolation of two
+            # objects' cylinders, which stands in the buildings between them — not a view to
+            # fly a detour for
+            continue
         theta = np.linspace(kt[j], kt[j + 1], _PER_SEGMENT + 2)[1:-1]
+        spacing = float(np.mean(np.linalg.norm(np.diff(path(theta), axis=0), axis=1)))
         cams, tgt = path(theta), target(theta)
         weight = np.ones(len(theta)) if keyframe_weight is None else np.interp(theta, kt, np.asarray(keyframe_weight, float))
         hidden = hidden_fraction(scene, cams, tgt, n_around=12, n_height=3, n_rings=1)
@@ -82,7 +90,8 @@ def _one_round(shot: Shot, scene, via: dict, free_m: float, keyframe_weight, min
             d = _shift_for_run(scene, cams[a:b], tgt[a:b], free_m, min_height_m)
             if d is None:
                 continue
-            lo, hi = max(0, a - _EASE), min(len(theta), b + _EASE)
+            ramp = max(_EASE, int(np.ceil(_RAMP_PER_M * np.linalg.norm(d) / max(spacing, 1e-6))))
+            lo, hi = max(0, a - ramp), min(len(theta), b + ramp)
             ease = np.ones(hi - lo)
             ease[: a - lo] = (np.arange(a - lo) + 1) / (a - lo + 1)
             if hi - b:

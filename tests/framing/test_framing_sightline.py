@@ -72,3 +72,12 @@ def test_nothing_moves_where_the_keyframes_do_not_ask(scene):
 def test_a_shadow_no_shift_can_leave_is_left_to_the_optimiser(scene):
     # free_m larger than any shifted point can keep from the ground: no shift qualifies
     assert sight_via(_shot(), scene, {}, free_m=500.0) == {}
+
+
+def test_a_target_switch_is_not_flown_round(scene):
+    # between keyframes on different targets the planner frames an interpolated cylinder that
+    # stands between the two objects: no detour is made for it
+    shot = _shot()
+    other = Target(center=[40.0, 5.0, 30.0], radius=2.0, height=10.0, name="other")
+    switched = shot.replace(keyframes=(shot.keyframes[0], shot.keyframes[1].replace(target=other)))
+    assert sight_via(switched, scene, {}, free_m=5.0) == {}
