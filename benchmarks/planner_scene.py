@@ -122,7 +122,7 @@ def measure_shot(args) -> list[dict]:
                 rows.append(row)
                 continue
             row.update(success=True, error="", planned_after_push_out=True, plan_wall_s=time.perf_counter() - start, plan_cpu_s=time.process_time() - cpu,
-                       planned_visible_share=traj.stats.get("planned_visible_share", np.nan),
+                       planned_visible_share=traj.stats.get("planned_visible_share", np.nan), end_time_s=traj.end_time,
                        solve_time_s=traj.stats["solve_time_s"], solve_cpu_s=traj.stats["solve_cpu_s"],
                        build_time_s=traj.stats.get("build_time_s", 0.0), iterations=traj.stats.get("iterations"),
                        via_segments=len(traj.stats.get("scene_via_points") or {}), scene_remedy=traj.stats.get("scene_remedy"),
@@ -211,6 +211,17 @@ def summarise(detail: pd.DataFrame, clearance_m: float = 4.0) -> pd.DataFrame:
         both = g.pivot_table(index="shot_id", columns="mode", values="solve_cpu_s")
         cpu.append(float((both["scene"] / both["free"]).median()) if {"scene", "free"} <= set(both.columns) and len(both.dropna()) else np.nan)
     table["scene_free_cpu_ratio_median"] = cpu
+    # the shot's duration, scene-aware / scene-free (a detour round an obstacle or a shadow
+    # lengthens it): the median and how many shots took 30 % longer or more
+    med, longer = [], []
+    for _, r in table.iterrows():
+        g = detail[(detail["method"] == r["method"]) & detail["success"] & ((detail["set"] == r["set"]) | (r["set"] == "all"))]
+        both = g.pivot_table(index="shot_id", columns="mode", values="end_time_s") if "end_time_s" in g else pd.DataFrame()
+        ratio = (both["scene"] / both["free"]).dropna() if {"scene", "free"} <= set(both.columns) else pd.Series(dtype=float)
+        med.append(float(ratio.median()) if len(ratio) else np.nan)
+        longer.append(int((ratio >= 1.3).sum()))
+    table["end_time_ratio_median"] = med
+    table["shots_end_time_30pct_longer"] = longer
     return table
 
 

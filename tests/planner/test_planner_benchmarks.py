@@ -75,10 +75,10 @@ def test_planner_scene_summary_counts_what_it_says():
     rows = [
         dict(base, shot_id="a", mode="free", success=True, planned_after_push_out=True, solve_time_s=1.0, solve_cpu_s=1.0,
              min_clearance_m=1.0, occluded_share=0.5, occluded_share_same_target=0.2, occluded_share_switch=0.9,
-             planned_visible_share=1.0, visible_where_fits_share=1.0),
+             planned_visible_share=1.0, visible_where_fits_share=1.0, end_time_s=10.0),
         dict(base, shot_id="a", mode="scene", success=True, planned_after_push_out=True, solve_time_s=3.0, solve_cpu_s=1.5,
              min_clearance_m=4.5, occluded_share=0.1, occluded_share_same_target=0.0, occluded_share_switch=0.4,
-             planned_visible_share=0.9, visible_where_fits_share=0.8),
+             planned_visible_share=0.9, visible_where_fits_share=0.8, end_time_s=14.0),
         dict(base, shot_id="b", mode="free", success=True, planned_after_push_out=True, solve_time_s=1.0, solve_cpu_s=1.0,
              min_clearance_m=2.0, occluded_share=0.0, occluded_share_same_target=0.0, occluded_share_switch=float("nan"),
              planned_visible_share=1.0),
@@ -97,3 +97,4 @@ def test_planner_scene_summary_counts_what_it_says():
     # per-shot ratios on the shots both modes planned: only "a" (3 s / 1 s wall, 1.5 s / 1 s CPU)
     assert t.loc["scene", "scene_free_solve_ratio_median"] == pytest.approx(3.0)
     assert t.loc["scene", "scene_free_cpu_ratio_median"] == pytest.approx(1.5)
+    assert t.loc["scene", "end_time_ratio_median"] == pytest.approx(1.4) and t.loc["scene", "shots_end_time_30pct_longer"] == 1
