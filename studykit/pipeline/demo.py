@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import os
 import sys
 import time
@@ -195,8 +196,20 @@ def run(
     return record
 
 
+class _QuietComms(logging.Filter):
+    """Drops nbclient's "No handler found for comm target 'dash'": a widget library in the
+    kernel opens a comm that a headless run has no front end for (one line per notebook)."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return "No handler found for comm target" not in record.getMessage()
+
+
 def _run_all(chosen, executed, common, record, previous, run_path, kernel, progress) -> None:
     """Execute ``chosen`` in order into ``executed``, appending to ``record`` (see :func:`run`)."""
+    quiet = _QuietComms()
+    for name in ("papermill", "nbclient"):  # papermill hands nbclient its own logger
+        if not any(isinstance(f, _QuietComms) for f in logging.getLogger(name).filters):
+            logging.getLogger(name).addFilter(quiet)
     import nbformat
     import papermill
 
