@@ -58,10 +58,13 @@ def _target_screen(traj, fps: float) -> tuple[np.ndarray, np.ndarray, np.ndarray
     """Times (F,), projected target centre ``u``, ``v`` (F,) (NaN behind the camera) and the
     progress θ of every frame."""
     from ..framing import reference
+    from ..metrics import keyframe_knots
 
     shot = traj.shot
     smp = traj.resample(fps)
-    centres = reference.target_spline(shot)(smp.theta)[:, 0:3]
+    # the plan's own keyframe knots: a route with via-points (round a building or a shadow)
+    # puts the keyframes at other progress values than the chord-length knots
+    centres = reference.target_spline(shot, knots=keyframe_knots(traj))(smp.theta)[:, 0:3]
     pv = world_to_view(centres, smp.position, smp.camera_yaw, smp.camera_pitch)
     u, v = project(pv, shot.fov_y, shot.aspect)
     behind = pv[:, 0] <= 0
@@ -89,8 +92,11 @@ def screen_position_figure(trajectories, *, fps: float = 15.0, rule: str = "thir
     lines = {method: _target_screen(traj, fps) for method, traj in trajs.items()}
     # the desired position first, wide, light and at the bottom, so no method hides under it
     t, _, _, theta = lines[next(iter(lines))]
-    du, dv = project(reference.direction_spline(shot, rule)(theta), shot.fov_y, shot.aspect)
-    kf_t = np.interp(reference.chord_knots(shot.positions), theta, t)
+    from ..metrics import keyframe_knots
+
+    knots = keyframe_knots(first)
+    du, dv = project(reference.direction_spline(shot, rule, knots=knots)(theta), shot.fov_y, shot.aspect)
+    kf_t = np.interp(knots, theta, t)
     axes[0].plot(t, du, color="0.55", ls="--", lw=2.6, alpha=0.6, zorder=1, label=f"desired ({rule})")
     axes[1].plot(t, dv, color="0.55", ls="--", lw=2.6, alpha=0.6, zorder=1)
     for i, (method, (t, u, v, _)) in enumerate(lines.items()):
