@@ -8,7 +8,11 @@ of problem (``ValueError`` for bad values, ``RuntimeError`` for failed computati
 
 from __future__ import annotations
 
+import contextlib
+import warnings
+
 __all__ = [
+    "studykit_warnings",
     "StudykitError",
     "ShotError",
     "PlanningError",
@@ -135,3 +139,23 @@ class WorkflowError(StudykitError, ValueError):
 class ExampleStudyError(StudykitError, RuntimeError):
     """The example-study generator could not design a valid shot (names the participant, shot
     and scene)."""
+
+
+@contextlib.contextmanager
+def studykit_warnings():
+    """Collect the :class:`StudykitWarning` s raised inside the block — every one (``always``:
+    a repeated message is recorded again) — into the yielded list of
+    ``warnings.WarningMessage``; other warnings are re-issued when the block ends, so none is
+    lost. For callers that show studykit's warnings themselves (the editor's badges, a batch
+    job's ``stats["warnings"]``)."""
+    ours: list = []
+    log: list = []
+    try:
+        with warnings.catch_warnings(record=True) as log:
+            warnings.simplefilter("always")
+            yield ours
+    finally:
+        ours.extend(w for w in log if issubclass(w.category, StudykitWarning))
+        for w in log:
+            if not issubclass(w.category, StudykitWarning):
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)

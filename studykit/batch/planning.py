@@ -35,24 +35,17 @@ def _plan(shot, method: str, options, scene: str | None, scene_aware: bool = Fal
     :class:`~studykit.errors.StudykitWarning` s travel with the plan, in
     ``stats["warnings"]`` (each message once, in order): a worker's stderr reaches neither the
     caller nor a notebook's cell in order, and 240 plans printed them as a wall of text."""
-    import warnings
-
     from .. import planner
-    from ..errors import StudykitWarning
+    from ..errors import studykit_warnings
 
     kwargs: dict[str, Any] = {}
     if scene is not None and scene_aware:
         kwargs["scene"] = load_scene_ref(scene)
     elif scene is not None:
         kwargs["ray_cast"] = load_scene_ref(scene).center_ray_cast
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", StudykitWarning)
+    with studykit_warnings() as caught:
         traj = planner.plan(shot, method, options, **kwargs)
-    ours = list(dict.fromkeys(str(w.message) for w in caught if issubclass(w.category, StudykitWarning)))
-    for w in caught:
-        if not issubclass(w.category, StudykitWarning):
-            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-    return traj.replace(stats={**traj.stats, "warnings": ours})
+    return traj.replace(stats={**traj.stats, "warnings": list(dict.fromkeys(str(w.message) for w in caught))})
 
 
 def plan_job(shot, method: str, options=None, scene: str | None = None, name: str | None = None, scene_aware: bool = False) -> Job:

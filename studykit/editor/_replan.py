@@ -99,19 +99,13 @@ def capture(fn: Callable, *args, **kwargs):
     **kwargs)``. Every warning is recorded (``always``, so a message repeated after an undo
     shows again). Warnings that are not studykit's are re-issued afterwards: while the lock is
     held a warning from another thread may land here too, and it must not be lost."""
-    from ..errors import StudykitWarning
+    from ..errors import studykit_warnings
 
-    with _WARNINGS_LOCK:
-        with warnings.catch_warnings(record=True) as log:
-            warnings.simplefilter("always")
-            try:
-                result, error = fn(*args, **kwargs), None
-            except StudykitError as exc:
-                result, error = None, exc
-    ours = [w for w in log if issubclass(w.category, StudykitWarning)]
-    for w in log:
-        if not issubclass(w.category, StudykitWarning):
-            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    with _WARNINGS_LOCK, studykit_warnings() as ours:
+        try:
+            result, error = fn(*args, **kwargs), None
+        except StudykitError as exc:
+            result, error = None, exc
     return result, error, ours
 
 
