@@ -21,7 +21,6 @@ import math
 import re
 import threading
 import time
-import warnings
 from collections.abc import Callable
 from typing import Any
 
